@@ -1,0 +1,8 @@
+//! Hand controllers: the grasp controller of paper eqs. (6)–(8).
+
+pub mod grasp;
+
+pub use grasp::{
+    ControlOutput, GraspController, GraspGains, GripLaw, HandMeasurement, HandMode, LoadLaw,
+    OpeningGains, Profile, MAX_KNOTS,
+};

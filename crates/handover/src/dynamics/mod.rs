@@ -1,0 +1,11 @@
+//! Constrained dynamics: contact geometry and rows (eqs. 1–3), the exact solve of eq. (5), and
+//! the projection that keeps the state on its constraints.
+
+pub mod contact;
+pub mod solve;
+
+pub use contact::{contact_frame, ContactFrame, Row};
+pub use solve::{
+    constraint_violation, evaluate, kinematics_stage, kinetic_energy, potential_energy, project,
+    project_velocity, DynamicsError, Evaluation, SLOTS,
+};

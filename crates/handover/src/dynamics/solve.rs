@@ -1,0 +1,377 @@
+//! The constrained dynamics of paper eq. (5), solved exactly for ẍ and the multipliers together.
+//!
+//! ```text
+//! M_s ẍ + h(x, ẋ) + Σ_k c_k Λ_k = u        (c_k: force column of multiplier k)
+//!          a_k ẍ + ȧ_k ẋ = 0                (a_k: active constraint row k)
+//! ```
+//!
+//! with M_s = diag(M_1, …, M_4, m_o, m_o, I_o) and h = [C_i q̇_i + g_i; 0; m_o g; 0]. For a rolling
+//! contact both rows are active and each multiplier's column is its own row: f_i on D_i, λ_i on
+//! A_i. For a sliding contact only D_i is a row, and the Coulomb force rides on the normal
+//! multiplier: its column is D_i + μ σ_i A_i, so that λ_i = μ σ_i f_i with σ_i the sign of the
+//! slip velocity (MODEL.md §5). Because M_s is block-diagonal, the Schur complement
+//! S = [a_k M_s⁻¹ c_lᵀ] (at most 8×8) is assembled from 3×3 finger blocks and the object's
+//! diagonal, and solved by LU in fixed-size storage: no allocation.
+//!
+//! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
+
+use super::contact::{contact_frame, ContactFrame, Row};
+use crate::model::{FingerDynamics, FingerKinematics, Model, FINGERS, OBJECT};
+use crate::state::{ContactMode, Coordinates, State};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+/// Number of constraint slots: a normal and a tangential one per finger.
+pub const SLOTS: usize = 2 * FINGERS;
+
+/// A numerical failure of the constrained solve.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    /// The active constraint rows are (numerically) dependent, or a mass matrix is singular.
+    #[error("the constraint system is singular at t = {time:.9} s")]
+    SingularConstraintSystem {
+        /// Time of the evaluation [s].
+        time: f64,
+    },
+}
+
+/// Everything one evaluation of the dynamics derives from (t, x, ẋ, modes, u), grouped by the
+/// stage that writes it: kinematics, then contacts, then the constrained solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// Kinematics of each finger (stage 1).
+    pub kinematics: [FingerKinematics; FINGERS],
+    /// Mass matrix, Coriolis and gravity torques of each finger (stage 1).
+    pub finger_dynamics: [FingerDynamics; FINGERS],
+    /// Contact frames, gaps and rows of each finger (stage 2), evaluated whatever the mode.
+    pub contacts: [ContactFrame; FINGERS],
+    /// Generalised accelerations ẍ (stage 3).
+    pub acceleration: Coordinates,
+    /// Normal contact forces f_i [N] (zero for separated contacts); f_i > 0 compresses.
+    pub normal_force: [f64; FINGERS],
+    /// Tangential contact forces λ_i along t_ci [N] (the force on the finger is −λ_i t_ci).
+    pub tangential_force: [f64; FINGERS],
+    /// Power dissipated by sliding friction, Σ μ f_i |A_i ẋ| [W].
+    pub friction_power: f64,
+}
+
+/// The stage-1 and stage-2 quantities: kinematics, finger dynamics and contact frames.
+pub fn kinematics_stage(
+    model: &Model,
+    x: &Coordinates,
+    v: &Coordinates,
+) -> (
+    [FingerKinematics; FINGERS],
+    [FingerDynamics; FINGERS],
+    [ContactFrame; FINGERS],
+) {
+    let pose = x.fixed_rows::<3>(OBJECT).into_owned();
+    let twist = v.fixed_rows::<3>(OBJECT).into_owned();
+    let q = |i: usize| x.fixed_rows::<3>(3 * i).into_owned();
+    let qd = |i: usize| v.fixed_rows::<3>(3 * i).into_owned();
+    let kin: [FingerKinematics; FINGERS] =
+        std::array::from_fn(|i| model.fingers[i].kinematics(&q(i), &qd(i)));
+    let dynm = std::array::from_fn(|i| model.fingers[i].dynamics(&q(i), &qd(i), model.gravity));
+    let contacts = std::array::from_fn(|i| contact_frame(model, i, &kin[i], &qd(i), &pose, &twist));
+    (kin, dynm, contacts)
+}
+
+/// Inverse mass blocks of the fingers (zero for locked fingers) and of the object.
+fn inverse_masses(
+    model: &Model,
+    state: &State,
+    dynm: &[FingerDynamics; FINGERS],
+) -> Option<([Matrix3<f64>; FINGERS], Vector3<f64>)> {
+    let mut minv = [Matrix3::zeros(); FINGERS];
+    for i in 0..FINGERS {
+        if !state.locked[i] {
+            minv[i] = dynm[i].mass.cholesky()?.inverse();
+        }
+    }
+    let o = &model.object;
+    Some((
+        minv,
+        Vector3::new(1.0 / o.mass, 1.0 / o.mass, 1.0 / o.inertia),
+    ))
+}
+
+/// Rows and force columns of the active constraints, by slot (2i normal, 2i+1 rolling).
+fn active_rows(
+    model: &Model,
+    state: &State,
+    contacts: &[ContactFrame; FINGERS],
+) -> ([Option<Row>; SLOTS], [Option<Row>; SLOTS]) {
+    let mut rows = [None; SLOTS];
+    let mut cols = [None; SLOTS];
+    for i in 0..FINGERS {
+        let c = &contacts[i];
+        match state.modes[i] {
+            ContactMode::Rolling => {
+                rows[2 * i] = Some(c.normal_row);
+                cols[2 * i] = Some(c.normal_row);
+                rows[2 * i + 1] = Some(c.tangent_row);
+                cols[2 * i + 1] = Some(c.tangent_row);
+            }
+            ContactMode::Sliding(dir) => {
+                let kappa = model.friction.mu() * dir.sign();
+                rows[2 * i] = Some(c.normal_row);
+                cols[2 * i] = Some(c.normal_row.plus(&c.tangent_row.scaled(kappa)));
+            }
+            ContactMode::Separated => {}
+        }
+    }
+    (rows, cols)
+}
+
+/// The Schur complement S_kl = a_k M_s⁻¹ c_lᵀ (identity on inactive slots) and the columns
+/// M_s⁻¹ c_l split into finger and object parts.
+struct Schur {
+    matrix: SMatrix<f64, SLOTS, SLOTS>,
+    finger_cols: [Vector3<f64>; SLOTS],
+    object_cols: [Vector3<f64>; SLOTS],
+}
+
+fn schur(
+    minv: &[Matrix3<f64>; FINGERS],
+    minv_object: &Vector3<f64>,
+    rows: &[Option<Row>; SLOTS],
+    cols: &[Option<Row>; SLOTS],
+) -> Schur {
+    let mut finger_cols = [Vector3::zeros(); SLOTS];
+    let mut object_cols = [Vector3::zeros(); SLOTS];
+    for l in 0..SLOTS {
+        if let Some(c) = &cols[l] {
+            finger_cols[l] = minv[l / 2] * c.finger;
+            object_cols[l] = minv_object.component_mul(&c.object);
+        }
+    }
+    let mut matrix = SMatrix::<f64, SLOTS, SLOTS>::identity();
+    for k in 0..SLOTS {
+        let Some(a) = &rows[k] else { continue };
+        for l in 0..SLOTS {
+            if cols[l].is_none() {
+                continue;
+            }
+            let mut s = a.object.dot(&object_cols[l]);
+            if k / 2 == l / 2 {
+                s += a.finger.dot(&finger_cols[l]);
+            }
+            matrix[(k, l)] = s;
+        }
+    }
+    Schur {
+        matrix,
+        finger_cols,
+        object_cols,
+    }
+}
+
+/// Solves `S Λ = rhs`, failing on a singular or ill-posed system.
+fn solve_schur(
+    s: &SMatrix<f64, SLOTS, SLOTS>,
+    rhs: &SVector<f64, SLOTS>,
+    time: f64,
+) -> Result<SVector<f64, SLOTS>, DynamicsError> {
+    let lu = s.lu();
+    let sol = lu
+        .solve(rhs)
+        .ok_or(DynamicsError::SingularConstraintSystem { time })?;
+    if sol.iter().all(|v| v.is_finite()) {
+        Ok(sol)
+    } else {
+        Err(DynamicsError::SingularConstraintSystem { time })
+    }
+}
+
+/// Applies Δẋ = −M_s⁻¹ Σ_l c_l Λ_l to `target` (finger parts for unlocked fingers only).
+fn apply_columns(
+    target: &mut Coordinates,
+    schur: &Schur,
+    lambda: &SVector<f64, SLOTS>,
+    scale: f64,
+) {
+    for l in 0..SLOTS {
+        let m = lambda[l] * scale;
+        if m == 0.0 {
+            continue;
+        }
+        let i = l / 2;
+        for r in 0..3 {
+            target[3 * i + r] -= schur.finger_cols[l][r] * m;
+            target[OBJECT + r] -= schur.object_cols[l][r] * m;
+        }
+    }
+}
+
+/// One evaluation of the constrained dynamics at `state` under joint torques `torques`.
+pub fn evaluate(
+    model: &Model,
+    state: &State,
+    torques: &[Vector3<f64>; FINGERS],
+) -> Result<Evaluation, DynamicsError> {
+    let time = state.time;
+    let (kinematics, finger_dynamics, contacts) =
+        kinematics_stage(model, &state.position, &state.velocity);
+    let (minv, minv_object) = inverse_masses(model, state, &finger_dynamics)
+        .ok_or(DynamicsError::SingularConstraintSystem { time })?;
+
+    // Unconstrained accelerations z = M_s⁻¹ (u − h).
+    let mut z = Coordinates::zeros();
+    for i in 0..FINGERS {
+        if state.locked[i] {
+            continue;
+        }
+        let d = &finger_dynamics[i];
+        let zi = minv[i] * (torques[i] - d.coriolis - d.gravity);
+        z.fixed_rows_mut::<3>(3 * i).copy_from(&zi);
+    }
+    z[OBJECT + 1] = -model.gravity;
+
+    let (rows, cols) = active_rows(model, state, &contacts);
+    let schur = schur(&minv, &minv_object, &rows, &cols);
+    let mut rhs = SVector::<f64, SLOTS>::zeros();
+    for k in 0..SLOTS {
+        let Some(a) = &rows[k] else { continue };
+        let i = k / 2;
+        let zi = z.fixed_rows::<3>(3 * i).into_owned();
+        let zo = z.fixed_rows::<3>(OBJECT).into_owned();
+        let bias = if k % 2 == 0 {
+            contacts[i].normal_bias
+        } else {
+            contacts[i].tangent_bias
+        };
+        rhs[k] = a.dot(&zi, &zo) + bias;
+    }
+    let lambda = solve_schur(&schur.matrix, &rhs, time)?;
+    let mut acceleration = z;
+    apply_columns(&mut acceleration, &schur, &lambda, 1.0);
+
+    let mut normal_force = [0.0; FINGERS];
+    let mut tangential_force = [0.0; FINGERS];
+    let mut friction_power = 0.0;
+    for i in 0..FINGERS {
+        match state.modes[i] {
+            ContactMode::Rolling => {
+                normal_force[i] = lambda[2 * i];
+                tangential_force[i] = lambda[2 * i + 1];
+            }
+            ContactMode::Sliding(dir) => {
+                normal_force[i] = lambda[2 * i];
+                tangential_force[i] = model.friction.mu() * dir.sign() * lambda[2 * i];
+                friction_power += tangential_force[i] * contacts[i].slip_velocity;
+            }
+            ContactMode::Separated => {}
+        }
+    }
+    Ok(Evaluation {
+        kinematics,
+        finger_dynamics,
+        contacts,
+        acceleration,
+        normal_force,
+        tangential_force,
+        friction_power,
+    })
+}
+
+/// Largest violation of the active position-level constraints at `state` [m]: |g_i| for
+/// touching contacts and |Φ_A,i − C_i| for rolling ones.
+pub fn constraint_violation(model: &Model, state: &State) -> f64 {
+    let (_, _, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+    let mut worst: f64 = 0.0;
+    for i in 0..FINGERS {
+        match state.modes[i] {
+            ContactMode::Rolling => {
+                worst = worst
+                    .max(contacts[i].gap.abs())
+                    .max((contacts[i].rolling_coordinate - state.rolling_reference[i]).abs());
+            }
+            ContactMode::Sliding(_) => worst = worst.max(contacts[i].gap.abs()),
+            ContactMode::Separated => {}
+        }
+    }
+    worst
+}
+
+/// Projects `state` onto its active constraints: positions by Gauss–Newton steps of least
+/// kinetic-energy-metric change (Δx = −M_s⁻¹ aᵀ (a M_s⁻¹ aᵀ)⁻¹ Φ), then velocities onto a ẋ = 0
+/// the same way. Returns the largest position violation found before projecting [m].
+pub fn project(model: &Model, state: &mut State) -> Result<f64, DynamicsError> {
+    let time = state.time;
+    let mut before = None;
+    for _ in 0..4 {
+        let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+        let (minv, minv_object) = inverse_masses(model, state, &dynm)
+            .ok_or(DynamicsError::SingularConstraintSystem { time })?;
+        let mut residual = SVector::<f64, SLOTS>::zeros();
+        let mut rows = [None; SLOTS];
+        for i in 0..FINGERS {
+            if state.modes[i].touching() {
+                rows[2 * i] = Some(contacts[i].normal_row);
+                residual[2 * i] = -contacts[i].gap;
+            }
+            if state.modes[i] == ContactMode::Rolling {
+                rows[2 * i + 1] = Some(contacts[i].tangent_row);
+                residual[2 * i + 1] = contacts[i].rolling_coordinate - state.rolling_reference[i];
+            }
+        }
+        let worst = residual.amax();
+        before.get_or_insert(worst);
+        if worst < 1e-15 {
+            break;
+        }
+        let s = schur(&minv, &minv_object, &rows, &rows);
+        let lambda = solve_schur(&s.matrix, &residual, time)?;
+        apply_columns(&mut state.position, &s, &lambda, 1.0);
+    }
+    project_velocity(model, state)?;
+    Ok(before.unwrap_or(0.0))
+}
+
+/// Projects the velocities onto the active velocity constraints a ẋ = 0 (least change in the
+/// kinetic-energy metric; this removes energy, never adds it). Returns the impulses applied by
+/// slot (2i normal, 2i+1 rolling) [N·s].
+pub fn project_velocity(
+    model: &Model,
+    state: &mut State,
+) -> Result<SVector<f64, SLOTS>, DynamicsError> {
+    let time = state.time;
+    let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+    let (minv, minv_object) = inverse_masses(model, state, &dynm)
+        .ok_or(DynamicsError::SingularConstraintSystem { time })?;
+    let mut rows = [None; SLOTS];
+    let mut rhs = SVector::<f64, SLOTS>::zeros();
+    for i in 0..FINGERS {
+        if state.modes[i].touching() {
+            rows[2 * i] = Some(contacts[i].normal_row);
+            rhs[2 * i] = contacts[i].approach_velocity;
+        }
+        if state.modes[i] == ContactMode::Rolling {
+            rows[2 * i + 1] = Some(contacts[i].tangent_row);
+            rhs[2 * i + 1] = contacts[i].slip_velocity;
+        }
+    }
+    let s = schur(&minv, &minv_object, &rows, &rows);
+    let impulse = solve_schur(&s.matrix, &rhs, time)?;
+    apply_columns(&mut state.velocity, &s, &impulse, 1.0);
+    Ok(impulse)
+}
+
+/// Kinetic energy ½ ẋᵀ M_s ẋ of fingers (locked ones included) and object [J].
+pub fn kinetic_energy(model: &Model, state: &State) -> f64 {
+    let mut e = 0.0;
+    for i in 0..FINGERS {
+        e += model.fingers[i].kinetic_energy(&state.joint_angles(i), &state.joint_rates(i));
+    }
+    let o = &model.object;
+    e + 0.5 * o.mass * state.object_velocity().norm_squared()
+        + 0.5 * o.inertia * state.object_angular_velocity().powi(2)
+}
+
+/// Gravitational potential energy of fingers and object, measured from y = 0 [J].
+pub fn potential_energy(model: &Model, state: &State) -> f64 {
+    let mut e = 0.0;
+    for i in 0..FINGERS {
+        e += model.fingers[i].potential_energy(&state.joint_angles(i), model.gravity);
+    }
+    e + model.object.mass * model.gravity * state.object_position().y
+}

@@ -1,0 +1,335 @@
+//! A planar finger: a serial chain of three revolute joints ending in a rigid hemispherical tip.
+//!
+//! ```text
+//!            tip centre p_t (end of link 3), orientation φ = α_3
+//!                  o
+//!                 /  link 3 (L_3)
+//!                o
+//!                 \  link 2 (L_2)
+//!                  o
+//!                 /  link 1 (L_1)
+//!   base b  -----o            α_j = q_1 + … + q_j, counter-clockwise about +z
+//! ```
+//!
+//! Everything here is analytic: the tip position and its Jacobians (paper eq. 4), the mass matrix
+//! M(q), the Coriolis/centripetal vector C(q, q̇) q̇ and the gravity vector g(q) of eq. (5).
+//! The finger knows nothing of objects or contacts: it is the kinematic and dynamic model that a
+//! hand controller carries of itself.
+
+use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Number of joints of a finger.
+pub const JOINTS: usize = 3;
+
+/// One rigid link of a finger.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Link {
+    /// Link length L_j [m] (joint to joint, or joint to tip centre for the last link).
+    pub length: f64,
+    /// Link mass m_j [kg].
+    pub mass: f64,
+    /// Distance c_j from the link's joint to its centre of mass, along the link [m].
+    pub com_offset: f64,
+    /// Moment of inertia I_j about the link's centre of mass, about z [kg·m²].
+    pub inertia: f64,
+}
+
+/// A planar finger with three revolute joints and a hemispherical tip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Finger {
+    /// Position b of the first joint in {P} [m].
+    pub base: Vector2<f64>,
+    /// The three links, from the base outwards.
+    pub links: [Link; JOINTS],
+    /// Fingertip radius r [m]; the tip centre is the end of the last link.
+    pub tip_radius: f64,
+}
+
+/// Kinematic quantities of a finger at (q, q̇) (paper eq. 4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerKinematics {
+    /// Tip centre p_t in {P} [m].
+    pub tip: Vector2<f64>,
+    /// Fingertip orientation φ = q_1 + q_2 + q_3 [rad].
+    pub orientation: f64,
+    /// Translational Jacobian J_v = ∂p_t/∂q [m/rad].
+    pub jacobian: Matrix2x3<f64>,
+    /// Tip-centre velocity ṗ_t = J_v q̇ [m/s].
+    pub tip_velocity: Vector2<f64>,
+    /// Fingertip angular velocity φ̇ = J_ω q̇ [rad/s].
+    pub angular_velocity: f64,
+    /// Velocity-product part of the tip acceleration, J̇_v q̇ [m/s²].
+    pub tip_bias: Vector2<f64>,
+}
+
+/// Dynamic quantities of a finger at (q, q̇) (paper eq. 5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerDynamics {
+    /// Joint-space mass matrix M(q) [kg·m²].
+    pub mass: Matrix3<f64>,
+    /// Coriolis and centripetal torques C(q, q̇) q̇ [N·m].
+    pub coriolis: Vector3<f64>,
+    /// Gravity torques g(q) (the torques that hold the finger against gravity) [N·m].
+    pub gravity: Vector3<f64>,
+}
+
+#[inline]
+fn dir(a: f64) -> Vector2<f64> {
+    Vector2::new(a.cos(), a.sin())
+}
+
+#[inline]
+fn perp(v: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(-v.y, v.x)
+}
+
+/// Absolute link angles α_j and their rates.
+#[inline]
+fn absolute(q: &Vector3<f64>) -> [f64; JOINTS] {
+    [q[0], q[0] + q[1], q[0] + q[1] + q[2]]
+}
+
+impl Finger {
+    /// Angular Jacobian J_ω = [1 1 1] (paper eq. 4).
+    pub const ANGULAR_JACOBIAN: [f64; JOINTS] = [1.0; JOINTS];
+
+    /// Tip-centre position p_t(q) [m].
+    pub fn tip_position(&self, q: &Vector3<f64>) -> Vector2<f64> {
+        let a = absolute(q);
+        let mut p = self.base;
+        for j in 0..JOINTS {
+            p += self.links[j].length * dir(a[j]);
+        }
+        p
+    }
+
+    /// Fingertip orientation φ = α_3 [rad].
+    pub fn orientation(q: &Vector3<f64>) -> f64 {
+        q[0] + q[1] + q[2]
+    }
+
+    /// Translational Jacobian of the tip centre J_v(q) (paper eq. 4) [m/rad].
+    pub fn tip_jacobian(&self, q: &Vector3<f64>) -> Matrix2x3<f64> {
+        let a = absolute(q);
+        let mut jac = Matrix2x3::zeros();
+        let mut acc = Vector2::zeros();
+        for j in (0..JOINTS).rev() {
+            acc += self.links[j].length * perp(dir(a[j]));
+            jac.set_column(j, &acc);
+        }
+        jac
+    }
+
+    /// Kinematics of the tip at (q, q̇).
+    pub fn kinematics(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> FingerKinematics {
+        let a = absolute(q);
+        let ad = absolute(qd);
+        let jacobian = self.tip_jacobian(q);
+        let mut tip = self.base;
+        let mut tip_bias = Vector2::zeros();
+        for j in 0..JOINTS {
+            let u = dir(a[j]);
+            tip += self.links[j].length * u;
+            tip_bias -= self.links[j].length * ad[j] * ad[j] * u;
+        }
+        FingerKinematics {
+            tip,
+            orientation: a[2],
+            jacobian,
+            tip_velocity: jacobian * qd,
+            angular_velocity: ad[2],
+            tip_bias,
+        }
+    }
+
+    /// Jacobian of the centre of mass of link `j` (zero columns beyond j) [m/rad].
+    fn com_jacobian(&self, a: &[f64; JOINTS], j: usize) -> Matrix2x3<f64> {
+        let mut jac = Matrix2x3::zeros();
+        let mut acc = self.links[j].com_offset * perp(dir(a[j]));
+        jac.set_column(j, &acc);
+        for k in (0..j).rev() {
+            acc += self.links[k].length * perp(dir(a[k]));
+            jac.set_column(k, &acc);
+        }
+        jac
+    }
+
+    /// Time derivative of the centre-of-mass Jacobian of link `j` along q̇.
+    fn com_jacobian_rate(&self, a: &[f64; JOINTS], ad: &[f64; JOINTS], j: usize) -> Matrix2x3<f64> {
+        let mut jac = Matrix2x3::zeros();
+        let mut acc = -self.links[j].com_offset * ad[j] * dir(a[j]);
+        jac.set_column(j, &acc);
+        for k in (0..j).rev() {
+            acc -= self.links[k].length * ad[k] * dir(a[k]);
+            jac.set_column(k, &acc);
+        }
+        jac
+    }
+
+    /// Angular Jacobian of link `j`: ones up to j.
+    #[inline]
+    fn link_angular_jacobian(j: usize) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| if k <= j { 1.0 } else { 0.0 })
+    }
+
+    /// Mass matrix M(q) = Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj) [kg·m²].
+    pub fn mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        let a = absolute(q);
+        let mut m = Matrix3::zeros();
+        for j in 0..JOINTS {
+            let jc = self.com_jacobian(&a, j);
+            let jw = Self::link_angular_jacobian(j);
+            m += self.links[j].mass * jc.transpose() * jc
+                + self.links[j].inertia * jw * jw.transpose();
+        }
+        m
+    }
+
+    /// The Coriolis matrix C(q, q̇) = Σ_j m_j J_cjᵀ J̇_cj, a factorisation for which Ṁ − 2C is
+    /// skew-symmetric (the link rotations contribute nothing: J_ωj is constant).
+    pub fn coriolis_matrix(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
+        let a = absolute(q);
+        let ad = absolute(qd);
+        let mut c = Matrix3::zeros();
+        for j in 0..JOINTS {
+            let jc = self.com_jacobian(&a, j);
+            let jcd = self.com_jacobian_rate(&a, &ad, j);
+            c += self.links[j].mass * jc.transpose() * jcd;
+        }
+        c
+    }
+
+    /// Gravity torques g(q) = Σ_j m_j g J_cjᵀ [0 1]ᵀ for gravitational acceleration `gravity`
+    /// (positive, along −y) [N·m].
+    pub fn gravity_torques(&self, q: &Vector3<f64>, gravity: f64) -> Vector3<f64> {
+        let a = absolute(q);
+        let mut g = Vector3::zeros();
+        for j in 0..JOINTS {
+            let jc = self.com_jacobian(&a, j);
+            g += self.links[j].mass * gravity * jc.row(1).transpose();
+        }
+        g
+    }
+
+    /// Mass matrix, Coriolis/centripetal vector and gravity torques at (q, q̇) in one pass.
+    pub fn dynamics(&self, q: &Vector3<f64>, qd: &Vector3<f64>, gravity: f64) -> FingerDynamics {
+        let a = absolute(q);
+        let ad = absolute(qd);
+        let mut mass = Matrix3::zeros();
+        let mut coriolis = Vector3::zeros();
+        let mut grav = Vector3::zeros();
+        for j in 0..JOINTS {
+            let link = &self.links[j];
+            let jc = self.com_jacobian(&a, j);
+            let jw = Self::link_angular_jacobian(j);
+            mass += link.mass * jc.transpose() * jc + link.inertia * jw * jw.transpose();
+            // Centripetal acceleration of the link's centre of mass, J̇_cj q̇.
+            let mut acc = -link.com_offset * ad[j] * ad[j] * dir(a[j]);
+            for k in 0..j {
+                acc -= self.links[k].length * ad[k] * ad[k] * dir(a[k]);
+            }
+            coriolis += link.mass * jc.transpose() * acc;
+            grav += link.mass * gravity * jc.row(1).transpose();
+        }
+        FingerDynamics {
+            mass,
+            coriolis,
+            gravity: grav,
+        }
+    }
+
+    /// Kinetic energy ½ q̇ᵀ M(q) q̇ [J].
+    pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
+        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+    }
+
+    /// Gravitational potential energy Σ_j m_j g y_cj, measured from y = 0 [J].
+    pub fn potential_energy(&self, q: &Vector3<f64>, gravity: f64) -> f64 {
+        let a = absolute(q);
+        let mut p = self.base;
+        let mut e = 0.0;
+        for j in 0..JOINTS {
+            let link = &self.links[j];
+            let com = p + link.com_offset * dir(a[j]);
+            e += link.mass * gravity * com.y;
+            p += link.length * dir(a[j]);
+        }
+        e
+    }
+
+    /// Distance from the base to the farthest reachable tip centre [m].
+    pub fn reach(&self) -> f64 {
+        self.links.iter().map(|l| l.length).sum()
+    }
+
+    /// Joint angles that put the tip centre at `tip` with orientation `orientation` (inverse
+    /// kinematics of the planar 3R chain), with the elbow (the sign of q_2) as chosen.
+    pub fn inverse_kinematics(
+        &self,
+        tip: Vector2<f64>,
+        orientation: f64,
+        elbow: Elbow,
+    ) -> Result<Vector3<f64>, IkError> {
+        let wrist = tip - self.links[2].length * dir(orientation);
+        let d = wrist - self.base;
+        let (l1, l2) = (self.links[0].length, self.links[1].length);
+        let r2 = d.norm_squared();
+        let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+        if !(-1.0..=1.0).contains(&c2) || !c2.is_finite() {
+            return Err(IkError {
+                distance: r2.sqrt(),
+                min: (l1 - l2).abs(),
+                max: l1 + l2,
+            });
+        }
+        let s2 = elbow.sign() * (1.0 - c2 * c2).max(0.0).sqrt();
+        let q2 = s2.atan2(c2);
+        let q1 = wrap(d.y.atan2(d.x) - (l2 * s2).atan2(l1 + l2 * c2));
+        let q3 = orientation - q1 - q2;
+        Ok(Vector3::new(q1, q2, q3))
+    }
+}
+
+/// Wraps an angle into (−π, π].
+fn wrap(a: f64) -> f64 {
+    let mut w = a % std::f64::consts::TAU;
+    if w > std::f64::consts::PI {
+        w -= std::f64::consts::TAU;
+    } else if w <= -std::f64::consts::PI {
+        w += std::f64::consts::TAU;
+    }
+    w
+}
+
+/// Which way the middle joint bends in inverse kinematics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Elbow {
+    /// q_2 > 0: the chain bends counter-clockwise.
+    Positive,
+    /// q_2 < 0: the chain bends clockwise.
+    Negative,
+}
+
+impl Elbow {
+    fn sign(self) -> f64 {
+        match self {
+            Elbow::Positive => 1.0,
+            Elbow::Negative => -1.0,
+        }
+    }
+}
+
+/// The wrist point requested from inverse kinematics is out of the first two links' reach.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("the wrist point is {distance:.6} m from the base; links 1 and 2 reach from {min:.6} m to {max:.6} m")]
+pub struct IkError {
+    /// Distance from base to the required wrist point [m].
+    pub distance: f64,
+    /// Nearest reachable distance [m].
+    pub min: f64,
+    /// Farthest reachable distance [m].
+    pub max: f64,
+}

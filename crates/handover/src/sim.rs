@@ -1,0 +1,1055 @@
+//! The simulation loop: plant, controllers and strategies, driven by an adaptive Dormand–Prince
+//! integrator with event location and projection onto the constraints.
+//!
+//! One step, in order (pinned by the tests):
+//!
+//! 1. **Time events** that fall at the current instant are applied (the receiver's contact at
+//!    t_0, the start of the transfer, the end of a ramp), each logged.
+//! 2. **Controllers** read their hands' measurements (joint angles and rates, time) inside every
+//!    evaluation of the vector field; set points change only at events.
+//! 3. **Continuous step**: one Dormand–Prince 5(4) step, clipped to the next time event. If it
+//!    fails the tolerance it is retried with a smaller size.
+//! 4. **State events**: every guard (normal force, friction cone, slip velocity, contact on the
+//!    face, gap of a separated contact, the strategies' guards) is checked at the step's end; if
+//!    one changed sign, its first zero is located on the dense output (to
+//!    [`Options::event_tolerance`]), the step is redone to end just past it, and the new contact
+//!    modes and phases are resolved there (impacts included).
+//! 5. **Projection** of positions and velocities onto the active constraints.
+//! 6. **Observers** receive the recorded instants of the step (dense output) and the events.
+
+use crate::control::{ControlOutput, GraspController, HandMeasurement, HandMode};
+use crate::dynamics::{self, DynamicsError, Evaluation};
+use crate::integrate::{dopri5_step, step_factor, Step, Tolerance};
+use crate::model::{Friction, Model, DOF, FINGERS, OBJECT};
+use crate::placement::{place_finger, Placement};
+use crate::state::{ContactMode, SlipDirection, State};
+use crate::strategy::{Giver, GiverPhase, PhaseChange, Receiver, ReceiverPhase};
+use nalgebra::{SVector, Vector3};
+
+/// Dimension of the integrated vector: x, ẋ and three energy quadratures.
+pub const N: usize = 2 * DOF + 3;
+const WORK: usize = 2 * DOF;
+const FRICTION: usize = 2 * DOF + 1;
+const DAMPING: usize = 2 * DOF + 2;
+
+/// The integrated vector y = [x, ẋ, ∫u·q̇ dt, ∫friction power dt, ∫W dt].
+pub type Vector = SVector<f64, N>;
+
+/// Numerical and termination options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Relative tolerance of the integrator [-].
+    pub relative_tolerance: f64,
+    /// Absolute tolerance on positions [rad, m].
+    pub position_tolerance: f64,
+    /// Absolute tolerance on velocities [rad/s, m/s].
+    pub velocity_tolerance: f64,
+    /// Largest step [s].
+    pub max_step: f64,
+    /// Width of the bracket within which events are located [s].
+    pub event_tolerance: f64,
+    /// End of the simulation [s].
+    pub end_time: f64,
+    /// Recording interval for observers' samples [s] (None: no samples).
+    pub record_interval: Option<f64>,
+    /// Speed below which the object and every joint count as at rest [m/s, rad/s].
+    pub settle_speed: f64,
+    /// The object counts as dropped when no contact holds it and it is this far below the
+    /// lowest fingertip centre [m].
+    pub drop_distance: f64,
+    /// A position-level constraint violation beyond this stops the run as diverged [m].
+    pub violation_limit: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            relative_tolerance: 1e-8,
+            position_tolerance: 1e-10,
+            velocity_tolerance: 1e-8,
+            max_step: 5e-3,
+            event_tolerance: 1e-10,
+            end_time: 12.0,
+            record_interval: Some(1e-3),
+            settle_speed: 1e-3,
+            drop_distance: 0.03,
+            violation_limit: 1e-6,
+        }
+    }
+}
+
+/// Why a contact changed mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModeReason {
+    /// The normal force would have become negative.
+    Tension,
+    /// The tangential force reached the friction cone.
+    ConeExceeded,
+    /// The slip velocity crossed zero with the cone satisfied.
+    SlipStopped,
+    /// The slip velocity crossed zero and the cone still fails: slip reverses.
+    SlipReversed,
+    /// The contact point left the face.
+    OffFace,
+    /// The fingertip struck the face.
+    Impact,
+    /// Placed in contact.
+    Placed,
+}
+
+impl ModeReason {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModeReason::Tension => "tension",
+            ModeReason::ConeExceeded => "cone-exceeded",
+            ModeReason::SlipStopped => "slip-stopped",
+            ModeReason::SlipReversed => "slip-reversed",
+            ModeReason::OffFace => "off-face",
+            ModeReason::Impact => "impact",
+            ModeReason::Placed => "placed",
+        }
+    }
+}
+
+/// What happened at an event.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventKind {
+    /// A strategy entered a phase.
+    Phase(PhaseChange),
+    /// A contact changed mode.
+    Contact {
+        /// Finger index (0..4; the paper's finger is one more).
+        finger: usize,
+        /// Mode before.
+        from: ContactMode,
+        /// Mode after.
+        to: ContactMode,
+        /// Why.
+        reason: ModeReason,
+    },
+    /// An inelastic impact: the normal impulse on a contact [N·s].
+    Impact {
+        /// Finger index.
+        finger: usize,
+        /// Normal impulse [N·s].
+        normal_impulse: f64,
+        /// Tangential impulse [N·s].
+        tangential_impulse: f64,
+    },
+    /// The object left the hands.
+    Dropped,
+}
+
+/// An event with its time and the contact forces at that instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event {
+    /// Time [s].
+    pub time: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Normal forces f_i right after the event [N].
+    pub normal_force: [f64; FINGERS],
+    /// Tangential forces λ_i right after the event [N].
+    pub tangential_force: [f64; FINGERS],
+}
+
+/// One recorded instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// The plant state.
+    pub state: &'a State,
+    /// The dynamics evaluated there (forces, contacts, kinematics).
+    pub evaluation: &'a Evaluation,
+    /// The two hands' controller outputs (giver, receiver).
+    pub control: &'a [ControlOutput; 2],
+    /// The controllers.
+    pub hands: &'a [GraspController; 2],
+    /// ∫ Σ u_i·q̇_i dt: work done by the joint torques [J].
+    pub actuator_work: f64,
+    /// ∫ friction power dt: energy dissipated by sliding [J].
+    pub friction_loss: f64,
+    /// ∫ W dt with W = Σ k_v ‖q̇_i‖² (eq. 25) [J].
+    pub damping_loss: f64,
+}
+
+/// Receives recorded instants and events.
+pub trait Observer {
+    /// A recorded instant.
+    fn sample(&mut self, sample: &Sample);
+    /// An event.
+    fn event(&mut self, _event: &Event) {}
+}
+
+/// An observer that records nothing.
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn sample(&mut self, _sample: &Sample) {}
+}
+
+/// A failure that stops the simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The constrained solve failed.
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+    /// A quantity became non-finite or left its bound.
+    #[error("the simulation diverged at t = {time:.6} s: {quantity} = {value:e}")]
+    Diverged {
+        /// Time [s].
+        time: f64,
+        /// Which quantity.
+        quantity: String,
+        /// Its value.
+        value: f64,
+    },
+    /// No consistent set of contact modes exists.
+    #[error("no consistent set of contact modes at t = {time:.9} s")]
+    InconsistentModes {
+        /// Time [s].
+        time: f64,
+    },
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Termination {
+    /// The end time was reached.
+    EndTime,
+    /// The object left the hands.
+    Dropped,
+    /// A failure stopped it.
+    Failed(SimError),
+}
+
+/// Counters of the integration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Evaluations of the dynamics.
+    pub evaluations: u64,
+    /// Events applied.
+    pub events: u64,
+    /// Largest position-level constraint violation found before each projection [m].
+    pub max_constraint_violation: f64,
+}
+
+/// What a run produced besides the observers' records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    /// How it ended.
+    pub termination: Termination,
+    /// Final time [s].
+    pub end_time: f64,
+    /// Integration counters.
+    pub stats: Stats,
+    /// Every event, in order.
+    pub events: Vec<Event>,
+    /// The last instant at which a speed was at or above the settle threshold [s] (None: never).
+    pub last_motion: Option<f64>,
+}
+
+/// The receiver's part of a scenario: its state machine, placements and contact time t_0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReceiverSetup {
+    /// The receiver's strategy.
+    pub strategy: Receiver,
+    /// Placements of fingers 3 and 4 on the object at t_0.
+    pub placements: [Placement; 2],
+    /// Contact time t_0 [s].
+    pub contact_time: f64,
+}
+
+/// A simulation: the model, the state, the two hands and their strategies.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    /// The static model.
+    pub model: Model,
+    /// The plant state.
+    pub state: State,
+    /// Controllers of the giver (fingers 1, 2) and the receiver (fingers 3, 4).
+    pub hands: [GraspController; 2],
+    /// The giver's strategy.
+    pub giver: Giver,
+    /// The receiver, if there is one.
+    pub receiver: Option<ReceiverSetup>,
+    /// Options.
+    pub options: Options,
+    quadrature: [f64; 3],
+    stats: Stats,
+    events: Vec<Event>,
+    last_motion: Option<f64>,
+    started: bool,
+}
+
+/// Everything one evaluation of the closed loop derives.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot {
+    evaluation: Evaluation,
+    control: [ControlOutput; 2],
+    torques: [Vector3<f64>; FINGERS],
+    damping_power: f64,
+}
+
+fn measure(state: &State, hand: usize) -> HandMeasurement {
+    let (a, b) = (2 * hand, 2 * hand + 1);
+    HandMeasurement {
+        time: state.time,
+        angles: [state.joint_angles(a), state.joint_angles(b)],
+        rates: [state.joint_rates(a), state.joint_rates(b)],
+    }
+}
+
+fn closed_loop(
+    model: &Model,
+    hands: &[GraspController; 2],
+    state: &State,
+) -> Result<Snapshot, DynamicsError> {
+    let m = [measure(state, 0), measure(state, 1)];
+    let control = [hands[0].update(&m[0]), hands[1].update(&m[1])];
+    let torques = [
+        control[0].torques[0],
+        control[0].torques[1],
+        control[1].torques[0],
+        control[1].torques[1],
+    ];
+    let evaluation = dynamics::evaluate(model, state, &torques)?;
+    let damping_power = hands[0].damping_power(&m[0]) + hands[1].damping_power(&m[1]);
+    Ok(Snapshot {
+        evaluation,
+        control,
+        torques,
+        damping_power,
+    })
+}
+
+fn derivative(state: &State, s: &Snapshot) -> Vector {
+    let mut dy = Vector::zeros();
+    dy.fixed_rows_mut::<DOF>(0).copy_from(&state.velocity);
+    dy.fixed_rows_mut::<DOF>(DOF)
+        .copy_from(&s.evaluation.acceleration);
+    let mut work = 0.0;
+    for i in 0..FINGERS {
+        if !state.locked[i] {
+            work += s.torques[i].dot(&state.joint_rates(i));
+        }
+    }
+    dy[WORK] = work;
+    dy[FRICTION] = s.evaluation.friction_power;
+    dy[DAMPING] = s.damping_power;
+    dy
+}
+
+fn with_vector(base: &State, t: f64, y: &Vector) -> State {
+    let mut s = *base;
+    s.time = t;
+    s.position = y.fixed_rows::<DOF>(0).into_owned();
+    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
+    s
+}
+
+/// Number of guard slots: five per contact and one per strategy.
+const GUARDS: usize = 5 * FINGERS + 2;
+const INACTIVE: f64 = f64::INFINITY;
+/// Penetration a separated contact may reach before its impact event fires [m].
+const GAP_SLACK: f64 = 1e-12;
+
+/// The guard values at a state: an event fires when one becomes negative.
+fn guards(
+    model: &Model,
+    state: &State,
+    s: &Snapshot,
+    giver: &Giver,
+    receiver: Option<&Receiver>,
+) -> [f64; GUARDS] {
+    let mut g = [INACTIVE; GUARDS];
+    let mu = model.friction.mu();
+    let half_height = 0.5 * model.object.height;
+    for i in 0..FINGERS {
+        let c = &s.evaluation.contacts[i];
+        let f = s.evaluation.normal_force[i];
+        match state.modes[i] {
+            ContactMode::Rolling => {
+                g[5 * i] = f;
+                if mu.is_finite() {
+                    g[5 * i + 1] = mu * f - s.evaluation.tangential_force[i].abs();
+                }
+                g[5 * i + 3] = half_height - c.point_in_object.y.abs();
+            }
+            ContactMode::Sliding(dir) => {
+                g[5 * i] = f;
+                g[5 * i + 2] = dir.sign() * c.slip_velocity;
+                g[5 * i + 3] = half_height - c.point_in_object.y.abs();
+            }
+            ContactMode::Separated => {
+                if !state.locked[i] {
+                    g[5 * i + 4] = c.gap + GAP_SLACK;
+                }
+            }
+        }
+    }
+    if let Some(v) = giver.guard(&s.control[0]) {
+        g[5 * FINGERS] = v;
+    }
+    if let Some(v) = receiver.and_then(|r| r.guard(&s.control[1])) {
+        g[5 * FINGERS + 1] = v;
+    }
+    g
+}
+
+impl Simulation {
+    /// A simulation from `state` at its time, with the giver holding the object.
+    pub fn new(
+        model: Model,
+        state: State,
+        hands: [GraspController; 2],
+        giver: Giver,
+        receiver: Option<ReceiverSetup>,
+        options: Options,
+    ) -> Self {
+        Simulation {
+            model,
+            state,
+            hands,
+            giver,
+            receiver,
+            options,
+            quadrature: [0.0; 3],
+            stats: Stats::default(),
+            events: Vec::new(),
+            last_motion: None,
+            started: false,
+        }
+    }
+
+    fn vector(&self) -> Vector {
+        let mut y = Vector::zeros();
+        y.fixed_rows_mut::<DOF>(0).copy_from(&self.state.position);
+        y.fixed_rows_mut::<DOF>(DOF).copy_from(&self.state.velocity);
+        y[WORK] = self.quadrature[0];
+        y[FRICTION] = self.quadrature[1];
+        y[DAMPING] = self.quadrature[2];
+        y
+    }
+
+    fn set_vector(&mut self, t: f64, y: &Vector) {
+        self.state = with_vector(&self.state, t, y);
+        self.quadrature = [y[WORK], y[FRICTION], y[DAMPING]];
+    }
+
+    fn snapshot(&mut self) -> Result<Snapshot, SimError> {
+        self.stats.evaluations += 1;
+        Ok(closed_loop(&self.model, &self.hands, &self.state)?)
+    }
+
+    fn log(&mut self, kind: EventKind, obs: &mut dyn Observer) {
+        let (normal_force, tangential_force) =
+            match closed_loop(&self.model, &self.hands, &self.state) {
+                Ok(s) => (s.evaluation.normal_force, s.evaluation.tangential_force),
+                Err(_) => ([f64::NAN; FINGERS], [f64::NAN; FINGERS]),
+            };
+        let e = Event {
+            time: self.state.time,
+            kind,
+            normal_force: normal_force.map(|f| if f.is_finite() { f } else { 0.0 }),
+            tangential_force: tangential_force.map(|f| if f.is_finite() { f } else { 0.0 }),
+        };
+        self.stats.events += 1;
+        obs.event(&e);
+        self.events.push(e);
+    }
+
+    fn tolerance(&self) -> Tolerance<N> {
+        let o = &self.options;
+        let mut absolute = Vector::repeat(o.position_tolerance);
+        for k in DOF..2 * DOF {
+            absolute[k] = o.velocity_tolerance;
+        }
+        for k in WORK..N {
+            absolute[k] = 1e-9;
+        }
+        Tolerance {
+            relative: o.relative_tolerance,
+            absolute,
+        }
+    }
+
+    fn next_time_event(&self) -> f64 {
+        let t = self.state.time;
+        let mut next = self.options.end_time;
+        let mut consider = |v: Option<f64>| {
+            if let Some(v) = v {
+                if v > t && v < next {
+                    next = v;
+                }
+            }
+        };
+        consider(self.giver.next_time_event(t));
+        if let Some(r) = &self.receiver {
+            if r.strategy.phase == ReceiverPhase::Approaching {
+                consider(Some(r.contact_time));
+            }
+            consider(r.strategy.next_time_event(t));
+        }
+        consider(self.hands[0].next_kink(t));
+        consider(self.hands[1].next_kink(t));
+        next
+    }
+
+    /// Runs to the end time (or until the object drops or the run fails), feeding `obs`.
+    pub fn run(&mut self, obs: &mut dyn Observer) -> Report {
+        let termination = match self.run_inner(obs) {
+            Ok(t) => t,
+            Err(e) => Termination::Failed(e),
+        };
+        Report {
+            termination,
+            end_time: self.state.time,
+            stats: self.stats,
+            events: self.events.clone(),
+            last_motion: self.last_motion,
+        }
+    }
+
+    fn start(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
+        let m = measure(&self.state, 0);
+        self.giver.start(&mut self.hands[0], &m);
+        self.log(
+            EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)),
+            obs,
+        );
+        self.resolve(obs)?;
+        self.started = true;
+        Ok(())
+    }
+
+    fn run_inner(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
+        if !self.started {
+            self.start(obs)?;
+        }
+        let tol = self.tolerance();
+        let end = self.options.end_time;
+        let mut next_record = self.options.record_interval.map(|_| self.state.time);
+        self.record_until(None, self.state.time, &mut next_record, obs)?;
+        let mut h = self.options.max_step.min(1e-4);
+        let mut y = self.vector();
+        let snap = self.snapshot()?;
+        let mut dy = derivative(&self.state, &snap);
+        let mut g0 = self.guard_values()?;
+        while self.state.time < end {
+            let t = self.state.time;
+            let t_event = self.next_time_event();
+            let mut size = h.min(self.options.max_step);
+            let lands = t + size >= t_event - 1e-13;
+            if lands {
+                size = t_event - t;
+            }
+            let step = self.attempt(t, &y, &dy, size, &tol)?;
+            if step.error > 1.0 {
+                self.stats.rejected += 1;
+                h = size * step_factor(step.error).min(0.9);
+                if h < 1e-13 {
+                    return Err(self.diverged_step(&step));
+                }
+                continue;
+            }
+            self.stats.steps += 1;
+            let t1 = if lands { t_event } else { step.t1() };
+            // State events: guards at the end of the step.
+            let end_state = with_vector(&self.state, t1, &step.y1);
+            let s1 = closed_loop(&self.model, &self.hands, &end_state)?;
+            self.stats.evaluations += 1;
+            let g1 = guards(
+                &self.model,
+                &end_state,
+                &s1,
+                &self.giver,
+                self.receiver.as_ref().map(|r| &r.strategy),
+            );
+            let crossing = (0..GUARDS).any(|k| g0[k] >= 0.0 && g1[k] < 0.0);
+            let mut event_at = None;
+            if crossing {
+                let te = self.locate(&step, &g0, t1)?;
+                if te < t1 {
+                    event_at = Some(te);
+                }
+            }
+            let applied_time_event = match event_at {
+                Some(te) => {
+                    let short = self.attempt(t, &y, &dy, te - t, &tol)?;
+                    self.record_until(Some(&step), te, &mut next_record, obs)?;
+                    self.set_vector(te, &short.y1);
+                    false
+                }
+                None => {
+                    self.record_until(Some(&step), t1, &mut next_record, obs)?;
+                    self.set_vector(t1, &step.y1);
+                    lands
+                }
+            };
+            self.check_finite()?;
+            let violation = dynamics::project(&self.model, &mut self.state)?;
+            self.stats.max_constraint_violation =
+                self.stats.max_constraint_violation.max(violation);
+            if violation > self.options.violation_limit {
+                return Err(SimError::Diverged {
+                    time: self.state.time,
+                    quantity: "constraint violation [m]".into(),
+                    value: violation,
+                });
+            }
+            let mut changed = false;
+            if crossing {
+                changed |= self.resolve(obs)?;
+            }
+            if applied_time_event {
+                changed |= self.apply_time_events(obs)?;
+                changed |= self.resolve(obs)?;
+            }
+            if changed {
+                // The vector field changed: restart the stepper from the new state.
+                h = h.min(1e-4);
+            } else {
+                h = size * step_factor(step.error);
+            }
+            y = self.vector();
+            let snap = self.snapshot()?;
+            dy = derivative(&self.state, &snap);
+            g0 = self.guard_values()?;
+            self.track_motion();
+            if self.dropped() {
+                self.log(EventKind::Dropped, obs);
+                self.record_until(None, self.state.time, &mut next_record, obs)?;
+                return Ok(Termination::Dropped);
+            }
+        }
+        Ok(Termination::EndTime)
+    }
+
+    fn attempt(
+        &mut self,
+        t: f64,
+        y: &Vector,
+        dy: &Vector,
+        h: f64,
+        tol: &Tolerance<N>,
+    ) -> Result<Step<N>, SimError> {
+        let model = &self.model;
+        let hands = &self.hands;
+        let base = &self.state;
+        let mut evaluations = 0;
+        let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
+            evaluations += 1;
+            let s = with_vector(base, t, y);
+            let snap = closed_loop(model, hands, &s)?;
+            Ok(derivative(&s, &snap))
+        };
+        let step = dopri5_step(&mut f, t, y, dy, h, tol)?;
+        self.stats.evaluations += evaluations;
+        Ok(step)
+    }
+
+    fn diverged_step(&self, step: &Step<N>) -> SimError {
+        let (k, v) = step
+            .y1
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(k, v)| (k, *v))
+            .unwrap_or((0, step.h));
+        SimError::Diverged {
+            time: self.state.time,
+            quantity: if step.y1.iter().all(|v| v.is_finite()) {
+                "step size [s] (the integrator cannot meet its tolerance)".into()
+            } else {
+                component_name(k)
+            },
+            value: v,
+        }
+    }
+
+    fn check_finite(&self) -> Result<(), SimError> {
+        let s = &self.state;
+        for (k, v) in s.position.iter().chain(s.velocity.iter()).enumerate() {
+            if !v.is_finite() {
+                return Err(SimError::Diverged {
+                    time: s.time,
+                    quantity: component_name(k),
+                    value: *v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn guard_values(&mut self) -> Result<[f64; GUARDS], SimError> {
+        let s = self.snapshot()?;
+        Ok(guards(
+            &self.model,
+            &self.state,
+            &s,
+            &self.giver,
+            self.receiver.as_ref().map(|r| &r.strategy),
+        ))
+    }
+
+    /// The earliest instant in the step at which a guard that was non-negative at its start is
+    /// negative, as the right end of a bracket narrower than the event tolerance.
+    fn locate(&mut self, step: &Step<N>, g0: &[f64; GUARDS], t1: f64) -> Result<f64, SimError> {
+        let t0 = step.t0;
+        let value_at = |sim: &mut Self, t: f64| -> Result<[f64; GUARDS], SimError> {
+            let y = step.interpolate(t);
+            let s = with_vector(&sim.state, t, &y);
+            let snap = closed_loop(&sim.model, &sim.hands, &s)?;
+            sim.stats.evaluations += 1;
+            Ok(guards(
+                &sim.model,
+                &s,
+                &snap,
+                &sim.giver,
+                sim.receiver.as_ref().map(|r| &r.strategy),
+            ))
+        };
+        // Bisection on "some guard has crossed by t", which finds the earliest crossing.
+        let crossed = |g: &[f64; GUARDS]| (0..GUARDS).any(|k| g0[k] >= 0.0 && g[k] < 0.0);
+        let g1 = value_at(self, t1)?;
+        if !crossed(&g1) {
+            return Ok(t1);
+        }
+        let (mut lo, mut hi) = (t0, t1);
+        while hi - lo > self.options.event_tolerance {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if crossed(&value_at(self, mid)?) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok(hi)
+    }
+
+    /// Records the samples due in (previous, t] from `step`'s dense output (or the current state
+    /// when `step` is None).
+    fn record_until(
+        &mut self,
+        step: Option<&Step<N>>,
+        t: f64,
+        next_record: &mut Option<f64>,
+        obs: &mut dyn Observer,
+    ) -> Result<(), SimError> {
+        let (Some(interval), Some(next)) = (self.options.record_interval, *next_record) else {
+            return Ok(());
+        };
+        let mut tk = next;
+        let mut k = (tk / interval).round();
+        while tk <= t + 1e-12 {
+            let s = match step {
+                Some(st) => {
+                    let y = st.interpolate(tk.min(st.t1()));
+                    let mut s = with_vector(&self.state, tk, &y);
+                    s.time = tk;
+                    (s, [y[WORK], y[FRICTION], y[DAMPING]])
+                }
+                None => (self.state, self.quadrature),
+            };
+            let (state, q) = s;
+            let snap = closed_loop(&self.model, &self.hands, &state)?;
+            obs.sample(&Sample {
+                state: &state,
+                evaluation: &snap.evaluation,
+                control: &snap.control,
+                hands: &self.hands,
+                actuator_work: q[0],
+                friction_loss: q[1],
+                damping_loss: q[2],
+            });
+            k += 1.0;
+            tk = k * interval;
+        }
+        *next_record = Some(tk);
+        Ok(())
+    }
+
+    fn apply_time_events(&mut self, obs: &mut dyn Observer) -> Result<bool, SimError> {
+        let t = self.state.time;
+        let mut changed = false;
+        // The receiver's contact at t_0.
+        if let Some(r) = self.receiver {
+            if r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12 {
+                self.place_receiver(&r.placements, obs)?;
+                changed = true;
+            }
+        }
+        let out0 = self.snapshot()?.control[0];
+        let m0 = measure(&self.state, 0);
+        if let Some(p) = self.giver.on_time(&mut self.hands[0], &m0, &out0) {
+            self.log(EventKind::Phase(p), obs);
+            changed = true;
+        }
+        if let Some(mut r) = self.receiver {
+            let m1 = measure(&self.state, 1);
+            if let Some(p) = r.strategy.on_time(&mut self.hands[1], &m1) {
+                self.receiver = Some(r);
+                self.log(EventKind::Phase(p), obs);
+                changed = true;
+            }
+        }
+        // A set-point kink needs only a restart of the stepper.
+        Ok(changed || self.hands.iter().any(|h| h.next_kink(t - 1e-12) == Some(t)))
+    }
+
+    /// Places the receiver's fingers on the object as it is now, at rest, in rolling contact, and
+    /// resolves the (inelastic) impact with the moving object.
+    fn place_receiver(
+        &mut self,
+        placements: &[Placement; 2],
+        obs: &mut dyn Observer,
+    ) -> Result<(), SimError> {
+        let pose = self.state.position.fixed_rows::<3>(OBJECT).into_owned();
+        for (k, p) in placements.iter().enumerate() {
+            let i = 2 + k;
+            let q = place_finger(&self.model, i, &pose, p).map_err(|e| SimError::Diverged {
+                time: self.state.time,
+                quantity: format!("receiver placement ({e})"),
+                value: p.contact_height,
+            })?;
+            self.state.set_joint_angles(i, &q);
+            self.state.set_joint_rates(i, &Vector3::zeros());
+            self.state.locked[i] = false;
+        }
+        for i in 2..4 {
+            self.state.modes[i] = ContactMode::Rolling;
+        }
+        crate::placement::engage_rolling_references(&self.model, &mut self.state);
+        dynamics::project(&self.model, &mut self.state)?;
+        let impulse = dynamics::project_velocity(&self.model, &mut self.state)?;
+        for i in 2..4 {
+            self.log(
+                EventKind::Contact {
+                    finger: i,
+                    from: ContactMode::Separated,
+                    to: ContactMode::Rolling,
+                    reason: ModeReason::Placed,
+                },
+                obs,
+            );
+            self.log(
+                EventKind::Impact {
+                    finger: i,
+                    normal_impulse: impulse[2 * i],
+                    tangential_impulse: impulse[2 * i + 1],
+                },
+                obs,
+            );
+        }
+        if let Some(mut r) = self.receiver {
+            let m = measure(&self.state, 1);
+            let p = r.strategy.touch(&mut self.hands[1], &m);
+            self.receiver = Some(r);
+            self.log(EventKind::Phase(p), obs);
+        }
+        Ok(())
+    }
+
+    /// Applies the strategy guards that are negative and makes the contact modes consistent:
+    /// no tension, no cone violation, slip in the direction of its acceleration, no contact off
+    /// its face, impacts for separated contacts that penetrate while approaching. Returns
+    /// whether anything changed.
+    fn resolve(&mut self, obs: &mut dyn Observer) -> Result<bool, SimError> {
+        let mut changed = false;
+        // Strategy guards.
+        let s = self.snapshot()?;
+        if self.giver.guard(&s.control[0]).is_some_and(|g| g < 0.0) {
+            let m = measure(&self.state, 0);
+            if let Some(p) = self.giver.on_guard(&mut self.hands[0], &m) {
+                self.log(EventKind::Phase(p), obs);
+                changed = true;
+            }
+        }
+        if let Some(mut r) = self.receiver {
+            if r.strategy.guard(&s.control[1]).is_some_and(|g| g < 0.0) {
+                let m = measure(&self.state, 1);
+                if let Some(p) = r.strategy.on_guard(&mut self.hands[1], &m, &s.control[1]) {
+                    self.receiver = Some(r);
+                    self.log(EventKind::Phase(p), obs);
+                    changed = true;
+                }
+            }
+        }
+        for _ in 0..32 {
+            match self.mode_violation()? {
+                None => return Ok(changed),
+                Some((i, to, reason)) => {
+                    let from = self.state.modes[i];
+                    self.state.modes[i] = to;
+                    if to == ContactMode::Rolling {
+                        let (_, _, c) = dynamics::kinematics_stage(
+                            &self.model,
+                            &self.state.position,
+                            &self.state.velocity,
+                        );
+                        self.state.rolling_reference[i] = c[i].rolling_coordinate;
+                    }
+                    self.log(
+                        EventKind::Contact {
+                            finger: i,
+                            from,
+                            to,
+                            reason,
+                        },
+                        obs,
+                    );
+                    if reason == ModeReason::Impact || to == ContactMode::Rolling {
+                        dynamics::project(&self.model, &mut self.state)?;
+                        let imp = dynamics::project_velocity(&self.model, &mut self.state)?;
+                        if reason == ModeReason::Impact {
+                            self.log(
+                                EventKind::Impact {
+                                    finger: i,
+                                    normal_impulse: imp[2 * i],
+                                    tangential_impulse: imp[2 * i + 1],
+                                },
+                                obs,
+                            );
+                        }
+                    } else {
+                        dynamics::project_velocity(&self.model, &mut self.state)?;
+                    }
+                    changed = true;
+                }
+            }
+        }
+        Err(SimError::InconsistentModes {
+            time: self.state.time,
+        })
+    }
+
+    /// The most urgent inconsistency of the current modes, if any.
+    fn mode_violation(&mut self) -> Result<Option<(usize, ContactMode, ModeReason)>, SimError> {
+        let s = self.snapshot()?;
+        let e = &s.evaluation;
+        let mu = self.model.friction.mu();
+        let coulomb = matches!(self.model.friction, Friction::Coulomb { .. });
+        let half_height = 0.5 * self.model.object.height;
+        for i in 0..FINGERS {
+            let c = &e.contacts[i];
+            let f = e.normal_force[i];
+            let lambda = e.tangential_force[i];
+            match self.state.modes[i] {
+                ContactMode::Rolling | ContactMode::Sliding(_)
+                    if c.point_in_object.y.abs() > half_height =>
+                {
+                    return Ok(Some((i, ContactMode::Separated, ModeReason::OffFace)));
+                }
+                ContactMode::Rolling | ContactMode::Sliding(_) if f < 0.0 => {
+                    return Ok(Some((i, ContactMode::Separated, ModeReason::Tension)));
+                }
+                ContactMode::Rolling if coulomb && lambda.abs() > mu * f => {
+                    let dir = SlipDirection::of(lambda);
+                    return Ok(Some((
+                        i,
+                        ContactMode::Sliding(dir),
+                        ModeReason::ConeExceeded,
+                    )));
+                }
+                ContactMode::Sliding(dir) => {
+                    // Slip stopped (or is about to reverse): try rolling; the next pass turns it
+                    // back into sliding the other way if the cone fails.
+                    let a = &e.acceleration;
+                    let slip_accel = c
+                        .tangent_row
+                        .finger
+                        .dot(&a.fixed_rows::<3>(3 * i).into_owned())
+                        + c.tangent_row
+                            .object
+                            .dot(&a.fixed_rows::<3>(OBJECT).into_owned())
+                        + c.tangent_bias;
+                    let v = dir.sign() * c.slip_velocity;
+                    if v < 0.0 || (v <= 1e-12 && dir.sign() * slip_accel < 0.0) {
+                        return Ok(Some((i, ContactMode::Rolling, ModeReason::SlipStopped)));
+                    }
+                }
+                ContactMode::Separated
+                    if !self.state.locked[i] && c.gap < -GAP_SLACK && c.approach_velocity > 0.0 =>
+                {
+                    return Ok(Some((i, ContactMode::Rolling, ModeReason::Impact)));
+                }
+                _ => {}
+            }
+        }
+        Ok(None)
+    }
+
+    fn track_motion(&mut self) {
+        let s = &self.state;
+        let mut fastest: f64 = 0.0;
+        for i in 0..FINGERS {
+            if !s.locked[i] {
+                fastest = fastest.max(s.joint_rates(i).amax());
+            }
+        }
+        fastest = fastest
+            .max(s.object_velocity().amax())
+            .max(s.object_angular_velocity().abs());
+        if fastest >= self.options.settle_speed {
+            self.last_motion = Some(s.time);
+        }
+    }
+
+    fn dropped(&self) -> bool {
+        let s = &self.state;
+        if s.modes.iter().any(|m| m.touching()) {
+            return false;
+        }
+        let lowest = (0..FINGERS)
+            .filter(|&i| !s.locked[i])
+            .map(|i| self.model.fingers[i].tip_position(&s.joint_angles(i)).y)
+            .fold(f64::INFINITY, f64::min);
+        s.object_position().y < lowest - self.options.drop_distance
+    }
+
+    /// The event log so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Integration counters so far.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// The energy quadratures so far: [∫u·q̇ dt, ∫friction power dt, ∫W dt] [J].
+    pub fn quadrature(&self) -> [f64; 3] {
+        self.quadrature
+    }
+
+    /// Whether a hand is open.
+    pub fn hand_open(&self, hand: usize) -> bool {
+        matches!(self.hands[hand].mode, HandMode::Open { .. })
+    }
+}
+
+/// Name of component `k` of [x, ẋ], for error messages.
+pub fn component_name(k: usize) -> String {
+    let base = |k: usize| -> String {
+        if k < OBJECT {
+            format!("q_{}{}", k / 3 + 1, k % 3 + 1)
+        } else {
+            ["x_o", "y_o", "theta_o"][k - OBJECT].to_string()
+        }
+    };
+    if k < DOF {
+        base(k)
+    } else if k < 2 * DOF {
+        format!("d/dt {}", base(k - DOF))
+    } else {
+        "energy quadrature".to_string()
+    }
+}
