@@ -19,6 +19,7 @@
 //! [`model`] → [`control`]; everything → [`sim`]. The library does no I/O.
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod control;
 pub mod dynamics;
 pub mod integrate;

@@ -309,22 +309,49 @@ fn closed_loop(
     hands: &[GraspController; 2],
     state: &State,
 ) -> Result<Snapshot, DynamicsError> {
+    let mut s = Snapshot::zeroed();
+    closed_loop_into(model, hands, state, &mut s)?;
+    Ok(s)
+}
+
+/// Controllers, then the constrained dynamics, written into `s`.
+fn closed_loop_into(
+    model: &Model,
+    hands: &[GraspController; 2],
+    state: &State,
+    s: &mut Snapshot,
+) -> Result<(), DynamicsError> {
     let m = [measure(state, 0), measure(state, 1)];
-    let control = [hands[0].update(&m[0]), hands[1].update(&m[1])];
-    let torques = [
-        control[0].torques[0],
-        control[0].torques[1],
-        control[1].torques[0],
-        control[1].torques[1],
+    s.control = [hands[0].update(&m[0]), hands[1].update(&m[1])];
+    s.torques = [
+        s.control[0].torques[0],
+        s.control[0].torques[1],
+        s.control[1].torques[0],
+        s.control[1].torques[1],
     ];
-    let evaluation = dynamics::evaluate(model, state, &torques)?;
-    let damping_power = hands[0].damping_power(&m[0]) + hands[1].damping_power(&m[1]);
-    Ok(Snapshot {
-        evaluation,
-        control,
-        torques,
-        damping_power,
-    })
+    dynamics::evaluate_into(model, state, &s.torques, &mut s.evaluation)?;
+    s.damping_power = hands[0].damping_power(&m[0]) + hands[1].damping_power(&m[1]);
+    Ok(())
+}
+
+impl Snapshot {
+    fn zeroed() -> Self {
+        let out = ControlOutput {
+            torques: [Vector3::zeros(); 2],
+            grip_force: 0.0,
+            load: 0.0,
+            mass_estimate: None,
+            tangential_estimates: [0.0; 2],
+            tips: [nalgebra::Vector2::zeros(); 2],
+            tip_velocities: [nalgebra::Vector2::zeros(); 2],
+        };
+        Snapshot {
+            evaluation: Evaluation::zeroed(),
+            control: [out; 2],
+            torques: [Vector3::zeros(); FINGERS],
+            damping_power: 0.0,
+        }
+    }
 }
 
 fn derivative(state: &State, s: &Snapshot) -> Vector {
@@ -350,6 +377,29 @@ fn with_vector(base: &State, t: f64, y: &Vector) -> State {
     s.position = y.fixed_rows::<DOF>(0).into_owned();
     s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
     s
+}
+
+/// Largest position-level (gap, rolling) and velocity-level violation of the active
+/// constraints at a state whose contacts were evaluated in `e` [m, m/s].
+fn drift(state: &State, e: &Evaluation) -> (f64, f64) {
+    let (mut p, mut v) = (0.0f64, 0.0f64);
+    for i in 0..FINGERS {
+        let c = &e.contacts[i];
+        match state.modes[i] {
+            ContactMode::Rolling => {
+                p = p
+                    .max(c.gap.abs())
+                    .max((c.rolling_coordinate - state.rolling_reference[i]).abs());
+                v = v.max(c.approach_velocity.abs()).max(c.slip_velocity.abs());
+            }
+            ContactMode::Sliding(_) => {
+                p = p.max(c.gap.abs());
+                v = v.max(c.approach_velocity.abs());
+            }
+            ContactMode::Separated => {}
+        }
+    }
+    (p, v)
 }
 
 /// Number of guard slots: five per contact and one per strategy.
@@ -548,7 +598,7 @@ impl Simulation {
             if lands {
                 size = t_event - t;
             }
-            let step = self.attempt(t, &y, &dy, size, &tol)?;
+            let (step, s1) = self.attempt(t, &y, &dy, size, &tol)?;
             if step.error > 1.0 {
                 self.stats.rejected += 1;
                 h = size * step_factor(step.error).min(0.9);
@@ -559,10 +609,8 @@ impl Simulation {
             }
             self.stats.steps += 1;
             let t1 = if lands { t_event } else { step.t1() };
-            // State events: guards at the end of the step.
+            // State events: guards at the end of the step, from the step's last evaluation.
             let end_state = with_vector(&self.state, t1, &step.y1);
-            let s1 = closed_loop(&self.model, &self.hands, &end_state)?;
-            self.stats.evaluations += 1;
             let g1 = guards(
                 &self.model,
                 &end_state,
@@ -580,7 +628,7 @@ impl Simulation {
             }
             let applied_time_event = match event_at {
                 Some(te) => {
-                    let short = self.attempt(t, &y, &dy, te - t, &tol)?;
+                    let (short, _) = self.attempt(t, &y, &dy, te - t, &tol)?;
                     self.record_until(Some(&step), te, &mut next_record, obs)?;
                     self.set_vector(te, &short.y1);
                     false
@@ -592,15 +640,24 @@ impl Simulation {
                 }
             };
             self.check_finite()?;
-            let violation = dynamics::project(&self.model, &mut self.state)?;
-            self.stats.max_constraint_violation =
-                self.stats.max_constraint_violation.max(violation);
-            if violation > self.options.violation_limit {
-                return Err(SimError::Diverged {
-                    time: self.state.time,
-                    quantity: "constraint violation [m]".into(),
-                    value: violation,
-                });
+            // Projection, when the step drifted off the constraints by more than round-off.
+            let (position_drift, velocity_drift) = drift(&end_state, &s1.evaluation);
+            let mut projected = false;
+            if event_at.is_some() || position_drift > 1e-14 || velocity_drift > 1e-12 {
+                let violation = dynamics::project(&self.model, &mut self.state)?;
+                self.stats.max_constraint_violation =
+                    self.stats.max_constraint_violation.max(violation);
+                if violation > self.options.violation_limit {
+                    return Err(SimError::Diverged {
+                        time: self.state.time,
+                        quantity: "constraint violation [m]".into(),
+                        value: violation,
+                    });
+                }
+                projected = true;
+            } else {
+                self.stats.max_constraint_violation =
+                    self.stats.max_constraint_violation.max(position_drift);
             }
             let mut changed = false;
             if crossing {
@@ -617,9 +674,14 @@ impl Simulation {
                 h = size * step_factor(step.error);
             }
             y = self.vector();
-            let snap = self.snapshot()?;
-            dy = derivative(&self.state, &snap);
-            g0 = self.guard_values()?;
+            if changed || projected || event_at.is_some() {
+                let snap = self.snapshot()?;
+                dy = derivative(&self.state, &snap);
+                g0 = self.guard_values()?;
+            } else {
+                dy = step.dy1;
+                g0 = g1;
+            }
             self.track_motion();
             if self.dropped() {
                 self.log(EventKind::Dropped, obs);
@@ -630,6 +692,8 @@ impl Simulation {
         Ok(Termination::EndTime)
     }
 
+    /// One Dormand–Prince step from (t, y) with derivative dy, and the closed-loop evaluation at
+    /// its end (the last stage is evaluated there).
     fn attempt(
         &mut self,
         t: f64,
@@ -637,20 +701,23 @@ impl Simulation {
         dy: &Vector,
         h: f64,
         tol: &Tolerance<N>,
-    ) -> Result<Step<N>, SimError> {
+    ) -> Result<(Step<N>, Snapshot), SimError> {
         let model = &self.model;
         let hands = &self.hands;
         let base = &self.state;
         let mut evaluations = 0;
+        let mut snap = Snapshot::zeroed();
         let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
             evaluations += 1;
             let s = with_vector(base, t, y);
-            let snap = closed_loop(model, hands, &s)?;
+            closed_loop_into(model, hands, &s, &mut snap)?;
             Ok(derivative(&s, &snap))
         };
         let step = dopri5_step(&mut f, t, y, dy, h, tol)?;
         self.stats.evaluations += evaluations;
-        Ok(step)
+        // The last stage of the step is evaluated at (t + h, y1).
+        let last = snap;
+        Ok((step, last))
     }
 
     fn diverged_step(&self, step: &Step<N>) -> SimError {

@@ -397,18 +397,29 @@ impl GraspController {
         }
     }
 
-    /// Joint damping power W = k_v Σ ‖q̇_i‖² of eq. (25) [W].
+    /// Power dissipated by the controller's damping: W = k_v Σ ‖q̇_i‖² of eq. (25), plus the
+    /// task-space damping while opening [W].
     pub fn damping_power(&self, m: &HandMeasurement) -> f64 {
+        let joints = self.gains.damping * (m.rates[0].norm_squared() + m.rates[1].norm_squared());
         match self.mode {
             HandMode::Idle => 0.0,
-            _ => self.gains.damping * (m.rates[0].norm_squared() + m.rates[1].norm_squared()),
+            HandMode::Grasp => joints,
+            HandMode::Open { .. } => {
+                let tip_speed = |k: usize| {
+                    (self.fingers[k].tip_jacobian(&m.angles[k]) * m.rates[k]).norm_squared()
+                };
+                joints + self.opening.damping * (tip_speed(0) + tip_speed(1))
+            }
         }
     }
 
     /// The control law at a measurement.
     pub fn update(&self, m: &HandMeasurement) -> ControlOutput {
         let t = m.time;
-        let kin = [0, 1].map(|k| self.fingers[k].kinematics(&m.angles[k], &m.rates[k]));
+        let both = [0, 1].map(|k| {
+            self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
+        });
+        let kin = both.map(|b| b.0);
         let tips = [kin[0].tip, kin[1].tip];
         let tip_velocities = [kin[0].tip_velocity, kin[1].tip_velocity];
         let r = self.fingers[0].tip_radius;
@@ -429,7 +440,7 @@ impl GraspController {
                 for k in 0..2 {
                     let sign = if k == 0 { 1.0 } else { -1.0 };
                     let jt = kin[k].jacobian.transpose();
-                    let gravity = self.fingers[k].gravity_torques(&m.angles[k], self.gravity);
+                    let gravity = both[k].1;
                     let force = span * (sign * grip_force / (2.0 * r))
                         + Vector2::new(0.0, 0.5 * load * self.gravity);
                     torques[k] = gravity - m.rates[k] * self.gains.damping + jt * force
@@ -443,7 +454,7 @@ impl GraspController {
                 let o = &self.opening;
                 for k in 0..2 {
                     let jt = kin[k].jacobian.transpose();
-                    let gravity = self.fingers[k].gravity_torques(&m.angles[k], self.gravity);
+                    let gravity = both[k].1;
                     let force =
                         (targets[k] - tips[k]) * o.stiffness - tip_velocities[k] * o.damping;
                     let turn = -o.orientation_stiffness * (kin[k].orientation - orientations[k]);

@@ -81,8 +81,7 @@ pub struct ContactFrame {
 }
 
 #[inline]
-fn rot(theta: f64, v: Vector2<f64>) -> Vector2<f64> {
-    let (s, c) = theta.sin_cos();
+fn rot((s, c): (f64, f64), v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
@@ -97,20 +96,41 @@ pub fn contact_frame(
     object_pose: &Vector3<f64>,
     object_twist: &Vector3<f64>,
 ) -> ContactFrame {
+    contact_frame_with(
+        model,
+        i,
+        kin,
+        qd,
+        object_pose,
+        object_twist,
+        object_pose.z.sin_cos(),
+    )
+}
+
+/// [`contact_frame`] with (sin θ_o, cos θ_o) given.
+pub(crate) fn contact_frame_with(
+    model: &Model,
+    i: usize,
+    kin: &FingerKinematics,
+    qd: &Vector3<f64>,
+    object_pose: &Vector3<f64>,
+    object_twist: &Vector3<f64>,
+    sc: (f64, f64),
+) -> ContactFrame {
     let r = model.fingers[i].tip_radius;
     let half = 0.5 * model.object.width;
     let theta = object_pose.z;
     let thetad = object_twist.z;
     let p_o = Vector2::new(object_pose.x, object_pose.y);
     let v_o = Vector2::new(object_twist.x, object_twist.y);
-    let n = rot(theta, face_of(i).normal_in_object());
+    let n = rot(sc, face_of(i).normal_in_object());
     let t = Vector2::new(-n.y, n.x);
 
     let rel = kin.tip - p_o; // p_ti − p_o
     let rel_v = kin.tip_velocity - v_o;
     let point = kin.tip + r * n;
     let p_oc = point - p_o;
-    let point_in_object = rot(-theta, p_oc);
+    let point_in_object = rot((-sc.0, sc.1), p_oc);
 
     // p̂ = [b, −a] for p = [a, b]; n·p̂ = n × p = t·p and t·p̂ = −n·p.
     let p_hat = Vector2::new(p_oc.y, -p_oc.x);

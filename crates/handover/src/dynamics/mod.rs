@@ -6,6 +6,6 @@ pub mod solve;
 
 pub use contact::{contact_frame, ContactFrame, Row};
 pub use solve::{
-    constraint_violation, evaluate, kinematics_stage, kinetic_energy, potential_energy, project,
-    project_velocity, DynamicsError, Evaluation, SLOTS,
+    constraint_violation, evaluate, evaluate_into, kinematics_stage, kinetic_energy,
+    potential_energy, project, project_velocity, DynamicsError, Evaluation, SLOTS,
 };

@@ -15,10 +15,10 @@
 //!
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
-use super::contact::{contact_frame, ContactFrame, Row};
+use super::contact::{contact_frame_with, ContactFrame, Row};
 use crate::model::{FingerDynamics, FingerKinematics, Model, FINGERS, OBJECT};
 use crate::state::{ContactMode, Coordinates, State};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// Number of constraint slots: a normal and a tangential one per finger.
 pub const SLOTS: usize = 2 * FINGERS;
@@ -54,6 +54,34 @@ pub struct Evaluation {
     pub friction_power: f64,
 }
 
+impl Evaluation {
+    /// An evaluation with every field zero, to be written by [`evaluate_into`].
+    pub fn zeroed() -> Self {
+        let kin = FingerKinematics {
+            tip: Vector2::zeros(),
+            orientation: 0.0,
+            jacobian: Matrix2x3::zeros(),
+            tip_velocity: Vector2::zeros(),
+            angular_velocity: 0.0,
+            tip_bias: Vector2::zeros(),
+        };
+        let dynm = FingerDynamics {
+            mass: Matrix3::zeros(),
+            coriolis: Vector3::zeros(),
+            gravity: Vector3::zeros(),
+        };
+        Evaluation {
+            kinematics: [kin; FINGERS],
+            finger_dynamics: [dynm; FINGERS],
+            contacts: [ContactFrame::default(); FINGERS],
+            acceleration: Coordinates::zeros(),
+            normal_force: [0.0; FINGERS],
+            tangential_force: [0.0; FINGERS],
+            friction_power: 0.0,
+        }
+    }
+}
+
 /// The stage-1 and stage-2 quantities: kinematics, finger dynamics and contact frames.
 pub fn kinematics_stage(
     model: &Model,
@@ -64,15 +92,24 @@ pub fn kinematics_stage(
     [FingerDynamics; FINGERS],
     [ContactFrame; FINGERS],
 ) {
+    let mut e = Evaluation::zeroed();
+    kinematics_stage_into(model, x, v, &mut e);
+    (e.kinematics, e.finger_dynamics, e.contacts)
+}
+
+/// Writes the stage-1 and stage-2 quantities into `e`.
+fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e: &mut Evaluation) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
-    let q = |i: usize| x.fixed_rows::<3>(3 * i).into_owned();
-    let qd = |i: usize| v.fixed_rows::<3>(3 * i).into_owned();
-    let kin: [FingerKinematics; FINGERS] =
-        std::array::from_fn(|i| model.fingers[i].kinematics(&q(i), &qd(i)));
-    let dynm = std::array::from_fn(|i| model.fingers[i].dynamics(&q(i), &qd(i), model.gravity));
-    let contacts = std::array::from_fn(|i| contact_frame(model, i, &kin[i], &qd(i), &pose, &twist));
-    (kin, dynm, contacts)
+    let sc = pose.z.sin_cos();
+    for i in 0..FINGERS {
+        let q = x.fixed_rows::<3>(3 * i).into_owned();
+        let qd = v.fixed_rows::<3>(3 * i).into_owned();
+        let (k, d) = model.fingers[i].evaluate(&q, &qd, model.gravity);
+        e.contacts[i] = contact_frame_with(model, i, &k, &qd, &pose, &twist, sc);
+        e.kinematics[i] = k;
+        e.finger_dynamics[i] = d;
+    }
 }
 
 /// Inverse mass blocks of the fingers (zero for locked fingers) and of the object.
@@ -84,7 +121,7 @@ fn inverse_masses(
     let mut minv = [Matrix3::zeros(); FINGERS];
     for i in 0..FINGERS {
         if !state.locked[i] {
-            minv[i] = dynm[i].mass.cholesky()?.inverse();
+            minv[i] = dynm[i].mass.try_inverse()?;
         }
     }
     let o = &model.object;
@@ -165,21 +202,71 @@ fn schur(
     }
 }
 
-/// Solves `S Λ = rhs`, failing on a singular or ill-posed system.
+/// Solves `S Λ = rhs` on the active slots (Λ = 0 on the others) by Gaussian elimination with
+/// partial pivoting on the compacted system, failing when a pivot vanishes relative to S.
 fn solve_schur(
     s: &SMatrix<f64, SLOTS, SLOTS>,
     rhs: &SVector<f64, SLOTS>,
+    active: &[bool; SLOTS],
     time: f64,
 ) -> Result<SVector<f64, SLOTS>, DynamicsError> {
-    let lu = s.lu();
-    let sol = lu
-        .solve(rhs)
-        .ok_or(DynamicsError::SingularConstraintSystem { time })?;
-    if sol.iter().all(|v| v.is_finite()) {
-        Ok(sol)
-    } else {
-        Err(DynamicsError::SingularConstraintSystem { time })
+    let mut idx = [0usize; SLOTS];
+    let mut n = 0;
+    for k in 0..SLOTS {
+        if active[k] {
+            idx[n] = k;
+            n += 1;
+        }
     }
+    let mut a = [[0.0f64; SLOTS]; SLOTS];
+    let mut b = [0.0f64; SLOTS];
+    let mut scale = 0.0f64;
+    for r in 0..n {
+        for c in 0..n {
+            a[r][c] = s[(idx[r], idx[c])];
+            scale = scale.max(a[r][c].abs());
+        }
+        b[r] = rhs[idx[r]];
+    }
+    let singular = DynamicsError::SingularConstraintSystem { time };
+    for col in 0..n {
+        let mut p = col;
+        for r in col + 1..n {
+            if a[r][col].abs() > a[p][col].abs() {
+                p = r;
+            }
+        }
+        if !(a[p][col].abs() > 1e-13 * scale) {
+            return Err(singular);
+        }
+        a.swap(col, p);
+        b.swap(col, p);
+        for r in col + 1..n {
+            let f = a[r][col] / a[col][col];
+            if f != 0.0 {
+                for c in col..n {
+                    a[r][c] -= f * a[col][c];
+                }
+                b[r] -= f * b[col];
+            }
+        }
+    }
+    let mut x = [0.0f64; SLOTS];
+    for r in (0..n).rev() {
+        let mut v = b[r];
+        for c in r + 1..n {
+            v -= a[r][c] * x[c];
+        }
+        x[r] = v / a[r][r];
+    }
+    let mut sol = SVector::<f64, SLOTS>::zeros();
+    for r in 0..n {
+        if !x[r].is_finite() {
+            return Err(singular);
+        }
+        sol[idx[r]] = x[r];
+    }
+    Ok(sol)
 }
 
 /// Applies Δẋ = −M_s⁻¹ Σ_l c_l Λ_l to `target` (finger parts for unlocked fingers only).
@@ -208,10 +295,21 @@ pub fn evaluate(
     state: &State,
     torques: &[Vector3<f64>; FINGERS],
 ) -> Result<Evaluation, DynamicsError> {
+    let mut e = Evaluation::zeroed();
+    evaluate_into(model, state, torques, &mut e)?;
+    Ok(e)
+}
+
+/// [`evaluate`], writing into `e` (no copies of the evaluation).
+pub fn evaluate_into(
+    model: &Model,
+    state: &State,
+    torques: &[Vector3<f64>; FINGERS],
+    e: &mut Evaluation,
+) -> Result<(), DynamicsError> {
     let time = state.time;
-    let (kinematics, finger_dynamics, contacts) =
-        kinematics_stage(model, &state.position, &state.velocity);
-    let (minv, minv_object) = inverse_masses(model, state, &finger_dynamics)
+    kinematics_stage_into(model, &state.position, &state.velocity, e);
+    let (minv, minv_object) = inverse_masses(model, state, &e.finger_dynamics)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
 
     // Unconstrained accelerations z = M_s⁻¹ (u − h).
@@ -220,20 +318,21 @@ pub fn evaluate(
         if state.locked[i] {
             continue;
         }
-        let d = &finger_dynamics[i];
+        let d = &e.finger_dynamics[i];
         let zi = minv[i] * (torques[i] - d.coriolis - d.gravity);
         z.fixed_rows_mut::<3>(3 * i).copy_from(&zi);
     }
     z[OBJECT + 1] = -model.gravity;
 
-    let (rows, cols) = active_rows(model, state, &contacts);
+    let contacts = &e.contacts;
+    let (rows, cols) = active_rows(model, state, contacts);
     let schur = schur(&minv, &minv_object, &rows, &cols);
     let mut rhs = SVector::<f64, SLOTS>::zeros();
+    let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for k in 0..SLOTS {
         let Some(a) = &rows[k] else { continue };
         let i = k / 2;
         let zi = z.fixed_rows::<3>(3 * i).into_owned();
-        let zo = z.fixed_rows::<3>(OBJECT).into_owned();
         let bias = if k % 2 == 0 {
             contacts[i].normal_bias
         } else {
@@ -241,36 +340,26 @@ pub fn evaluate(
         };
         rhs[k] = a.dot(&zi, &zo) + bias;
     }
-    let lambda = solve_schur(&schur.matrix, &rhs, time)?;
-    let mut acceleration = z;
-    apply_columns(&mut acceleration, &schur, &lambda, 1.0);
+    let lambda = solve_schur(&schur.matrix, &rhs, &rows.map(|r| r.is_some()), time)?;
+    e.acceleration = z;
+    apply_columns(&mut e.acceleration, &schur, &lambda, 1.0);
 
-    let mut normal_force = [0.0; FINGERS];
-    let mut tangential_force = [0.0; FINGERS];
-    let mut friction_power = 0.0;
+    e.friction_power = 0.0;
     for i in 0..FINGERS {
-        match state.modes[i] {
-            ContactMode::Rolling => {
-                normal_force[i] = lambda[2 * i];
-                tangential_force[i] = lambda[2 * i + 1];
-            }
+        let (f, l) = match state.modes[i] {
+            ContactMode::Rolling => (lambda[2 * i], lambda[2 * i + 1]),
             ContactMode::Sliding(dir) => {
-                normal_force[i] = lambda[2 * i];
-                tangential_force[i] = model.friction.mu() * dir.sign() * lambda[2 * i];
-                friction_power += tangential_force[i] * contacts[i].slip_velocity;
+                let f = lambda[2 * i];
+                let l = model.friction.mu() * dir.sign() * f;
+                e.friction_power += l * e.contacts[i].slip_velocity;
+                (f, l)
             }
-            ContactMode::Separated => {}
-        }
+            ContactMode::Separated => (0.0, 0.0),
+        };
+        e.normal_force[i] = f;
+        e.tangential_force[i] = l;
     }
-    Ok(Evaluation {
-        kinematics,
-        finger_dynamics,
-        contacts,
-        acceleration,
-        normal_force,
-        tangential_force,
-        friction_power,
-    })
+    Ok(())
 }
 
 /// Largest violation of the active position-level constraints at `state` [m]: |g_i| for
@@ -320,7 +409,7 @@ pub fn project(model: &Model, state: &mut State) -> Result<f64, DynamicsError> {
             break;
         }
         let s = schur(&minv, &minv_object, &rows, &rows);
-        let lambda = solve_schur(&s.matrix, &residual, time)?;
+        let lambda = solve_schur(&s.matrix, &residual, &rows.map(|r| r.is_some()), time)?;
         apply_columns(&mut state.position, &s, &lambda, 1.0);
     }
     project_velocity(model, state)?;
@@ -351,7 +440,7 @@ pub fn project_velocity(
         }
     }
     let s = schur(&minv, &minv_object, &rows, &rows);
-    let impulse = solve_schur(&s.matrix, &rhs, time)?;
+    let impulse = solve_schur(&s.matrix, &rhs, &rows.map(|r| r.is_some()), time)?;
     apply_columns(&mut state.velocity, &s, &impulse, 1.0);
     Ok(impulse)
 }

@@ -85,6 +85,12 @@ fn perp(v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(-v.y, v.x)
 }
 
+/// Unit vectors [cos α_j, sin α_j] of the three links (the only trigonometry a finger needs).
+#[inline]
+fn dirs(q: &Vector3<f64>) -> [Vector2<f64>; JOINTS] {
+    absolute(q).map(dir)
+}
+
 /// Absolute link angles α_j and their rates.
 #[inline]
 fn absolute(q: &Vector3<f64>) -> [f64; JOINTS] {
@@ -97,10 +103,10 @@ impl Finger {
 
     /// Tip-centre position p_t(q) [m].
     pub fn tip_position(&self, q: &Vector3<f64>) -> Vector2<f64> {
-        let a = absolute(q);
+        let u = dirs(q);
         let mut p = self.base;
         for j in 0..JOINTS {
-            p += self.links[j].length * dir(a[j]);
+            p += self.links[j].length * u[j];
         }
         p
     }
@@ -112,31 +118,41 @@ impl Finger {
 
     /// Translational Jacobian of the tip centre J_v(q) (paper eq. 4) [m/rad].
     pub fn tip_jacobian(&self, q: &Vector3<f64>) -> Matrix2x3<f64> {
-        let a = absolute(q);
+        self.jacobian_with(&dirs(q))
+    }
+
+    /// Kinematics of the tip at (q, q̇).
+    pub fn kinematics(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> FingerKinematics {
+        self.kinematics_with(&dirs(q), q, qd)
+    }
+
+    fn jacobian_with(&self, u: &[Vector2<f64>; JOINTS]) -> Matrix2x3<f64> {
         let mut jac = Matrix2x3::zeros();
         let mut acc = Vector2::zeros();
         for j in (0..JOINTS).rev() {
-            acc += self.links[j].length * perp(dir(a[j]));
+            acc += self.links[j].length * perp(u[j]);
             jac.set_column(j, &acc);
         }
         jac
     }
 
-    /// Kinematics of the tip at (q, q̇).
-    pub fn kinematics(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> FingerKinematics {
-        let a = absolute(q);
+    fn kinematics_with(
+        &self,
+        u: &[Vector2<f64>; JOINTS],
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+    ) -> FingerKinematics {
         let ad = absolute(qd);
-        let jacobian = self.tip_jacobian(q);
+        let jacobian = self.jacobian_with(u);
         let mut tip = self.base;
         let mut tip_bias = Vector2::zeros();
         for j in 0..JOINTS {
-            let u = dir(a[j]);
-            tip += self.links[j].length * u;
-            tip_bias -= self.links[j].length * ad[j] * ad[j] * u;
+            tip += self.links[j].length * u[j];
+            tip_bias -= self.links[j].length * ad[j] * ad[j] * u[j];
         }
         FingerKinematics {
             tip,
-            orientation: a[2],
+            orientation: Self::orientation(q),
             jacobian,
             tip_velocity: jacobian * qd,
             angular_velocity: ad[2],
@@ -145,24 +161,29 @@ impl Finger {
     }
 
     /// Jacobian of the centre of mass of link `j` (zero columns beyond j) [m/rad].
-    fn com_jacobian(&self, a: &[f64; JOINTS], j: usize) -> Matrix2x3<f64> {
+    fn com_jacobian(&self, u: &[Vector2<f64>; JOINTS], j: usize) -> Matrix2x3<f64> {
         let mut jac = Matrix2x3::zeros();
-        let mut acc = self.links[j].com_offset * perp(dir(a[j]));
+        let mut acc = self.links[j].com_offset * perp(u[j]);
         jac.set_column(j, &acc);
         for k in (0..j).rev() {
-            acc += self.links[k].length * perp(dir(a[k]));
+            acc += self.links[k].length * perp(u[k]);
             jac.set_column(k, &acc);
         }
         jac
     }
 
     /// Time derivative of the centre-of-mass Jacobian of link `j` along q̇.
-    fn com_jacobian_rate(&self, a: &[f64; JOINTS], ad: &[f64; JOINTS], j: usize) -> Matrix2x3<f64> {
+    fn com_jacobian_rate(
+        &self,
+        u: &[Vector2<f64>; JOINTS],
+        ad: &[f64; JOINTS],
+        j: usize,
+    ) -> Matrix2x3<f64> {
         let mut jac = Matrix2x3::zeros();
-        let mut acc = -self.links[j].com_offset * ad[j] * dir(a[j]);
+        let mut acc = -self.links[j].com_offset * ad[j] * u[j];
         jac.set_column(j, &acc);
         for k in (0..j).rev() {
-            acc -= self.links[k].length * ad[k] * dir(a[k]);
+            acc -= self.links[k].length * ad[k] * u[k];
             jac.set_column(k, &acc);
         }
         jac
@@ -176,10 +197,10 @@ impl Finger {
 
     /// Mass matrix M(q) = Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj) [kg·m²].
     pub fn mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
-        let a = absolute(q);
+        let u = dirs(q);
         let mut m = Matrix3::zeros();
         for j in 0..JOINTS {
-            let jc = self.com_jacobian(&a, j);
+            let jc = self.com_jacobian(&u, j);
             let jw = Self::link_angular_jacobian(j);
             m += self.links[j].mass * jc.transpose() * jc
                 + self.links[j].inertia * jw * jw.transpose();
@@ -190,12 +211,12 @@ impl Finger {
     /// The Coriolis matrix C(q, q̇) = Σ_j m_j J_cjᵀ J̇_cj, a factorisation for which Ṁ − 2C is
     /// skew-symmetric (the link rotations contribute nothing: J_ωj is constant).
     pub fn coriolis_matrix(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
-        let a = absolute(q);
+        let u = dirs(q);
         let ad = absolute(qd);
         let mut c = Matrix3::zeros();
         for j in 0..JOINTS {
-            let jc = self.com_jacobian(&a, j);
-            let jcd = self.com_jacobian_rate(&a, &ad, j);
+            let jc = self.com_jacobian(&u, j);
+            let jcd = self.com_jacobian_rate(&u, &ad, j);
             c += self.links[j].mass * jc.transpose() * jcd;
         }
         c
@@ -204,10 +225,13 @@ impl Finger {
     /// Gravity torques g(q) = Σ_j m_j g J_cjᵀ [0 1]ᵀ for gravitational acceleration `gravity`
     /// (positive, along −y) [N·m].
     pub fn gravity_torques(&self, q: &Vector3<f64>, gravity: f64) -> Vector3<f64> {
-        let a = absolute(q);
+        self.gravity_with(&dirs(q), gravity)
+    }
+
+    fn gravity_with(&self, u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
         let mut g = Vector3::zeros();
         for j in 0..JOINTS {
-            let jc = self.com_jacobian(&a, j);
+            let jc = self.com_jacobian(u, j);
             g += self.links[j].mass * gravity * jc.row(1).transpose();
         }
         g
@@ -215,23 +239,74 @@ impl Finger {
 
     /// Mass matrix, Coriolis/centripetal vector and gravity torques at (q, q̇) in one pass.
     pub fn dynamics(&self, q: &Vector3<f64>, qd: &Vector3<f64>, gravity: f64) -> FingerDynamics {
-        let a = absolute(q);
+        self.dynamics_with(&dirs(q), qd, gravity)
+    }
+
+    /// Kinematics and dynamics at (q, q̇) from one evaluation of the link directions.
+    pub fn evaluate(
+        &self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        gravity: f64,
+    ) -> (FingerKinematics, FingerDynamics) {
+        let u = dirs(q);
+        (
+            self.kinematics_with(&u, q, qd),
+            self.dynamics_with(&u, qd, gravity),
+        )
+    }
+
+    /// Kinematics and gravity torques at (q, q̇): what a hand controller needs.
+    pub fn kinematics_and_gravity(
+        &self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        gravity: f64,
+    ) -> (FingerKinematics, Vector3<f64>) {
+        let u = dirs(q);
+        (
+            self.kinematics_with(&u, q, qd),
+            self.gravity_with(&u, gravity),
+        )
+    }
+
+    fn dynamics_with(
+        &self,
+        u: &[Vector2<f64>; JOINTS],
+        qd: &Vector3<f64>,
+        gravity: f64,
+    ) -> FingerDynamics {
         let ad = absolute(qd);
         let mut mass = Matrix3::zeros();
         let mut coriolis = Vector3::zeros();
         let mut grav = Vector3::zeros();
+        // −Σ_{k<j} L_k α̇_k² u_k: centripetal acceleration of joint j.
+        let mut joint_accel = Vector2::zeros();
         for j in 0..JOINTS {
             let link = &self.links[j];
-            let jc = self.com_jacobian(&a, j);
-            let jw = Self::link_angular_jacobian(j);
-            mass += link.mass * jc.transpose() * jc + link.inertia * jw * jw.transpose();
-            // Centripetal acceleration of the link's centre of mass, J̇_cj q̇.
-            let mut acc = -link.com_offset * ad[j] * ad[j] * dir(a[j]);
-            for k in 0..j {
-                acc -= self.links[k].length * ad[k] * ad[k] * dir(a[k]);
+            // Columns k ≤ j of the centre-of-mass Jacobian J_cj.
+            let mut cols = [Vector2::zeros(); JOINTS];
+            let mut acc = link.com_offset * perp(u[j]);
+            cols[j] = acc;
+            for k in (0..j).rev() {
+                acc += self.links[k].length * perp(u[k]);
+                cols[k] = acc;
             }
-            coriolis += link.mass * jc.transpose() * acc;
-            grav += link.mass * gravity * jc.row(1).transpose();
+            // Centripetal acceleration of the link's centre of mass, J̇_cj q̇.
+            let com_accel = joint_accel - link.com_offset * ad[j] * ad[j] * u[j];
+            for k in 0..=j {
+                for l in k..=j {
+                    mass[(k, l)] += link.mass * cols[k].dot(&cols[l]) + link.inertia;
+                }
+                coriolis[k] += link.mass * cols[k].dot(&com_accel);
+                grav[k] += link.mass * gravity * cols[k].y;
+            }
+            joint_accel -= link.length * ad[j] * ad[j] * u[j];
+        }
+        for k in 0..JOINTS {
+            for l in 0..k {
+                mass[(k, l)] = mass[(l, k)];
+            }
         }
         FingerDynamics {
             mass,
@@ -247,14 +322,14 @@ impl Finger {
 
     /// Gravitational potential energy Σ_j m_j g y_cj, measured from y = 0 [J].
     pub fn potential_energy(&self, q: &Vector3<f64>, gravity: f64) -> f64 {
-        let a = absolute(q);
+        let u = dirs(q);
         let mut p = self.base;
         let mut e = 0.0;
         for j in 0..JOINTS {
             let link = &self.links[j];
-            let com = p + link.com_offset * dir(a[j]);
+            let com = p + link.com_offset * u[j];
             e += link.mass * gravity * com.y;
-            p += link.length * dir(a[j]);
+            p += link.length * u[j];
         }
         e
     }

@@ -1,0 +1,414 @@
+//! Analysis of simulated states: the paper's equilibrium relations (9)–(15) (one hand) and
+//! (16)–(23) (two hands), the Lyapunov function (24) and its dissipation (25), and the outcome
+//! of a run.
+//!
+//! Forces f_i, λ_i are the multipliers the dynamics computed at the state; N̂_i and m̂ are the
+//! controllers' estimates; Y_i are the contact heights. Eq. (14) is read with f_d / r, like (20)
+//! (the printed 2r is a misprint, MODEL.md §9).
+
+use crate::control::{GraspController, GripLaw, HandMeasurement, HandMode, LoadLaw};
+use crate::dynamics::{self, DynamicsError, Evaluation};
+use crate::model::{Model, FINGERS};
+use crate::sim::{Report, Simulation, Termination};
+use crate::state::State;
+use crate::strategy::GiverPhase;
+use nalgebra::Vector2;
+use serde::Serialize;
+
+/// One equilibrium relation evaluated at a state.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Relation {
+    /// The paper's equation, e.g. `(9) i=1`.
+    pub equation: String,
+    /// What it says.
+    pub meaning: &'static str,
+    /// Left side.
+    pub lhs: f64,
+    /// Right side.
+    pub rhs: f64,
+    /// |lhs − rhs| relative to the largest term of the relation.
+    pub residual: f64,
+}
+
+impl Relation {
+    fn new(equation: String, meaning: &'static str, lhs: f64, rhs: f64, scale: f64) -> Self {
+        let scale = scale.max(lhs.abs()).max(rhs.abs()).max(f64::MIN_POSITIVE);
+        Relation {
+            equation,
+            meaning,
+            lhs,
+            rhs,
+            residual: (lhs - rhs).abs() / scale,
+        }
+    }
+
+    /// Whether the residual is within `tolerance`.
+    pub fn holds(&self, tolerance: f64) -> bool {
+        self.residual <= tolerance
+    }
+}
+
+fn measurement(state: &State, hand: usize) -> HandMeasurement {
+    let (a, b) = (2 * hand, 2 * hand + 1);
+    HandMeasurement {
+        time: state.time,
+        angles: [state.joint_angles(a), state.joint_angles(b)],
+        rates: [state.joint_rates(a), state.joint_rates(b)],
+    }
+}
+
+/// Evaluates the closed loop (both controllers, then the dynamics) at `state`.
+pub fn closed_loop_evaluation(
+    model: &Model,
+    hands: &[GraspController; 2],
+    state: &State,
+) -> Result<Evaluation, DynamicsError> {
+    let out = [0, 1].map(|h| hands[h].update(&measurement(state, h)));
+    let torques = [
+        out[0].torques[0],
+        out[0].torques[1],
+        out[1].torques[0],
+        out[1].torques[1],
+    ];
+    dynamics::evaluate(model, state, &torques)
+}
+
+/// The per-finger relations (9)/(16) and (10)/(17) and (12) for the fingers (a, b) of one hand
+/// that carries `load_share` of the weight in its equilibrium (1: the whole weight, 0: none).
+fn finger_relations(
+    out: &mut Vec<Relation>,
+    model: &Model,
+    state: &State,
+    e: &Evaluation,
+    hand: &GraspController,
+    fingers: [usize; 2],
+    grip: f64,
+    load_share: f64,
+    numbers: (&str, &str),
+) {
+    let r = model.fingers[fingers[0]].tip_radius;
+    let tips = fingers.map(|i| e.kinematics[i].tip);
+    let span = tips[1] - tips[0];
+    let weight = model.object.mass * model.gravity;
+    let up = Vector2::new(0.0, 1.0);
+    let est = hand
+        .update(&measurement(state, fingers[0] / 2))
+        .tangential_estimates;
+    for (k, &i) in fingers.iter().enumerate() {
+        let sign = if k == 0 { 1.0 } else { -1.0 };
+        let c = &e.contacts[i];
+        let grip_n = sign * grip / (2.0 * r) * c.normal.dot(&span);
+        let load_n = load_share * 0.5 * weight * c.normal.dot(&up);
+        out.push(Relation::new(
+            format!("{} i={}", numbers.0, i + 1),
+            "normal force: grip plus share of the weight",
+            e.normal_force[i],
+            grip_n + load_n,
+            grip_n.abs().max(load_n.abs()),
+        ));
+        let grip_t = sign * grip / (2.0 * r) * c.tangent.dot(&span);
+        let load_t = load_share * 0.5 * weight * c.tangent.dot(&up);
+        out.push(Relation::new(
+            format!("{} i={}", numbers.1, i + 1),
+            "tangential force: grip plus share of the weight",
+            e.tangential_force[i],
+            grip_t + load_t,
+            grip_t.abs().max(load_t.abs()),
+        ));
+        out.push(Relation::new(
+            format!("(12) i={}", i + 1),
+            "tangential estimate equals minus the tangential force",
+            est[k],
+            -e.tangential_force[i],
+            weight,
+        ));
+    }
+}
+
+fn grip_now(hand: &GraspController, state: &State, hand_index: usize) -> f64 {
+    hand.update(&measurement(state, hand_index)).grip_force
+}
+
+/// Relations (9)–(15) for the hand `hand_index` (0 giver, 1 receiver) holding the object alone.
+pub fn one_hand_relations(
+    model: &Model,
+    state: &State,
+    hands: &[GraspController; 2],
+    hand_index: usize,
+) -> Result<Vec<Relation>, DynamicsError> {
+    let e = closed_loop_evaluation(model, hands, state)?;
+    let hand = &hands[hand_index];
+    let fingers = [2 * hand_index, 2 * hand_index + 1];
+    let m = measurement(state, hand_index);
+    let grip = grip_now(hand, state, hand_index);
+    let r = model.fingers[fingers[0]].tip_radius;
+    let weight = model.object.mass * model.gravity;
+    let theta = state.object_angle();
+    let y = fingers.map(|i| e.contacts[i].point_in_object.y);
+    let est = hand.update(&m).tangential_estimates;
+    let mut out = Vec::new();
+    finger_relations(
+        &mut out,
+        model,
+        state,
+        &e,
+        hand,
+        fingers,
+        grip,
+        1.0,
+        ("(9)", "(10)"),
+    );
+    let t1 = grip * (y[0] - y[1]);
+    let t2 = 0.5 * weight * theta.sin() * (y[0] + y[1]);
+    out.push(Relation::new(
+        "(11)".into(),
+        "moment balance of the object",
+        t1 + t2,
+        0.0,
+        t1.abs().max(t2.abs()),
+    ));
+    if let Some(mhat) = hand.mass_estimate(&m.angles) {
+        out.push(Relation::new(
+            "(13)".into(),
+            "mass estimate equals the object's mass",
+            mhat,
+            model.object.mass,
+            model.object.mass,
+        ));
+    }
+    out.push(Relation::new(
+        "(14)".into(),
+        "sum of tangential estimates (read with f_d / r)",
+        est[0] + est[1],
+        grip / r * (y[0] - y[1]),
+        weight,
+    ));
+    out.push(Relation::new(
+        "(15)".into(),
+        "difference of tangential estimates carries the weight",
+        est[1] - est[0],
+        weight * theta.cos(),
+        weight,
+    ));
+    Ok(out)
+}
+
+/// Relations (16)–(23) with both hands in contact: the receiver (fingers 3, 4) with grip
+/// f_init and no load term, the giver (fingers 1, 2) with f_d and its estimator.
+pub fn two_hand_relations(
+    model: &Model,
+    state: &State,
+    hands: &[GraspController; 2],
+) -> Result<Vec<Relation>, DynamicsError> {
+    let e = closed_loop_evaluation(model, hands, state)?;
+    let m = [measurement(state, 0), measurement(state, 1)];
+    let f_d = grip_now(&hands[0], state, 0);
+    let f_init = grip_now(&hands[1], state, 1);
+    let r = model.fingers[0].tip_radius;
+    let weight = model.object.mass * model.gravity;
+    let theta = state.object_angle();
+    let y: [f64; FINGERS] = std::array::from_fn(|i| e.contacts[i].point_in_object.y);
+    let est = [hands[0].update(&m[0]), hands[1].update(&m[1])].map(|o| o.tangential_estimates);
+    let mut out = Vec::new();
+    finger_relations(
+        &mut out,
+        model,
+        state,
+        &e,
+        &hands[1],
+        [2, 3],
+        f_init,
+        0.0,
+        ("(16)", "(17)"),
+    );
+    finger_relations(
+        &mut out,
+        model,
+        state,
+        &e,
+        &hands[0],
+        [0, 1],
+        f_d,
+        1.0,
+        ("(16)", "(17)"),
+    );
+    if let Some(mhat) = hands[0].mass_estimate(&m[0].angles) {
+        out.push(Relation::new(
+            "(18)".into(),
+            "giver's mass estimate equals the object's mass",
+            mhat,
+            model.object.mass,
+            model.object.mass,
+        ));
+    }
+    let a = f_d * (y[0] - y[1]);
+    let b = f_init * (y[2] - y[3]);
+    let c = 0.5 * weight * theta.sin() * (y[0] + y[1]);
+    out.push(Relation::new(
+        "(19)".into(),
+        "moment balance of the object with both hands",
+        a + b + c,
+        0.0,
+        a.abs().max(b.abs()).max(c.abs()),
+    ));
+    out.push(Relation::new(
+        "(20)".into(),
+        "sum of the giver's tangential estimates",
+        est[0][0] + est[0][1],
+        f_d / r * (y[0] - y[1]),
+        weight,
+    ));
+    out.push(Relation::new(
+        "(21)".into(),
+        "the giver's tangential estimates carry the weight",
+        est[0][1] - est[0][0],
+        weight * theta.cos(),
+        weight,
+    ));
+    out.push(Relation::new(
+        "(22)".into(),
+        "the receiver's tangential estimates are equal",
+        est[1][0],
+        est[1][1],
+        weight,
+    ));
+    out.push(Relation::new(
+        "(23)".into(),
+        "the receiver's tangential estimates balance its grip offset",
+        2.0 * est[1][0],
+        f_init / r * (y[2] - y[3]),
+        weight,
+    ));
+    Ok(out)
+}
+
+/// The Lyapunov function (24), generalised to any set of hands with constant set points:
+///
+/// V = ½ ẋᵀ M_s ẋ + Σ_i γ_i N̂_i²/2 + Σ_hands (f_d / 4r) ‖p_ta − p_tb‖² + U_load + m_o g y_o,
+///
+/// with U_load = γ_M m̂²/2 for a hand whose estimator runs and −(m g / 2)(y_ta + y_tb) for a
+/// constant load term m. With one estimating hand this equals the paper's (24) up to a constant
+/// (γ_M (m_o − m̂)²/2 + m_o g Δy differs from γ_M m̂²/2 + m_o g y_o by a constant along (8)).
+/// An opening hand contributes its task-space springs; an idle hand's fingers their gravity.
+/// Along a constant-parameter phase dV/dt = −W − (friction power) (eq. 25).
+pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f64 {
+    let mut v = dynamics::kinetic_energy(model, state)
+        + model.object.mass * model.gravity * state.object_position().y;
+    for (h, hand) in hands.iter().enumerate() {
+        let m = measurement(state, h);
+        let fingers = [2 * h, 2 * h + 1];
+        let tips = [0, 1].map(|k| hand.fingers[k].tip_position(&m.angles[k]));
+        match hand.mode {
+            HandMode::Idle => {
+                for i in fingers {
+                    if !state.locked[i] {
+                        v += model.fingers[i]
+                            .potential_energy(&state.joint_angles(i), model.gravity);
+                    }
+                }
+            }
+            HandMode::Grasp => {
+                let out = hand.update(&m);
+                let r = hand.fingers[0].tip_radius;
+                for n in out.tangential_estimates {
+                    v += 0.5 * hand.gains.tangential_gain * n * n;
+                }
+                v += out.grip_force / (4.0 * r) * (tips[0] - tips[1]).norm_squared();
+                v += match hand.load {
+                    LoadLaw::Estimator { .. } => {
+                        0.5 * hand.gains.estimator_gain * out.load * out.load
+                    }
+                    _ => -0.5 * out.load * model.gravity * (tips[0].y + tips[1].y),
+                };
+            }
+            HandMode::Open {
+                targets,
+                orientations,
+            } => {
+                let o = &hand.opening;
+                for k in 0..2 {
+                    v += 0.5 * o.stiffness * (targets[k] - tips[k]).norm_squared();
+                    let phi = crate::model::Finger::orientation(&m.angles[k]);
+                    v += 0.5 * o.orientation_stiffness * (phi - orientations[k]).powi(2);
+                }
+            }
+        }
+    }
+    v
+}
+
+/// Whether the hands' set points are constant in time at this instant (so that V of
+/// [`lyapunov`] obeys dV/dt = −W): constant grip and a constant or estimated load term.
+pub fn set_points_constant(hands: &[GraspController; 2]) -> bool {
+    hands.iter().all(|h| {
+        matches!(h.grip, GripLaw::Constant(_))
+            && matches!(h.load, LoadLaw::Constant(_) | LoadLaw::Estimator { .. })
+    })
+}
+
+/// The outcome of a hand-over run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The giver let go and the receiver holds the object at rest at the end.
+    HandedOver,
+    /// The giver never let go and the object is held at the end.
+    GiverKept,
+    /// The object left the hands.
+    Dropped,
+    /// The giver let go and the receiver still touches the object, but it is not at rest.
+    Unsettled,
+}
+
+impl Outcome {
+    /// snake_case name, as in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::HandedOver => "handed_over",
+            Outcome::GiverKept => "giver_kept",
+            Outcome::Dropped => "dropped",
+            Outcome::Unsettled => "unsettled",
+        }
+    }
+}
+
+/// Classifies a finished run from its simulated state (None when the run failed).
+pub fn outcome(sim: &Simulation, report: &Report) -> Option<Outcome> {
+    match report.termination {
+        Termination::Failed(_) => return None,
+        Termination::Dropped => return Some(Outcome::Dropped),
+        Termination::EndTime => {}
+    }
+    let s = &sim.state;
+    let touching = |i: usize| s.modes[i].touching();
+    let at_rest = s.object_velocity().norm() < sim.options.settle_speed
+        && s.object_angular_velocity().abs() < sim.options.settle_speed;
+    Some(if sim.giver.phase == GiverPhase::Open {
+        if touching(2) && touching(3) {
+            if at_rest {
+                Outcome::HandedOver
+            } else {
+                Outcome::Unsettled
+            }
+        } else if (0..FINGERS).any(touching) {
+            Outcome::Unsettled
+        } else {
+            Outcome::Dropped
+        }
+    } else if (0..FINGERS).any(touching) {
+        Outcome::GiverKept
+    } else {
+        Outcome::Dropped
+    })
+}
+
+/// Force angle atan(λ_i / f_i) of each touching contact [rad] (0 for separated ones).
+pub fn force_angles(e: &Evaluation, state: &State) -> [f64; FINGERS] {
+    std::array::from_fn(|i| {
+        if state.modes[i].touching() && e.normal_force[i] != 0.0 {
+            (e.tangential_force[i] / e.normal_force[i]).atan()
+        } else {
+            0.0
+        }
+    })
+}
