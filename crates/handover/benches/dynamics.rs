@@ -1,1 +1,292 @@
-fn main() {}
+//! Benchmarks of the simulator's hot paths, on the paper's four-finger grasp (Table II placements
+//! at the default object pose, both hands holding):
+//!
+//! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 1 µs);
+//! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
+//!   pairs of controller updates);
+//! - `grasp/controller_update`: one hand's grasp-controller update (target ≤ 200 ns);
+//! - `parts/*`: the stages of one evaluation, to see where its time goes;
+//! - `scenario/*`: whole runs without output (the paper's Fig. 1: target ≤ 20 ms).
+//!
+//! Sample sizes and times are reduced so that `cargo bench -p handover` takes about two minutes.
+//! Before the scenario group runs, the integration counters of one Fig. 1 run are printed, so that
+//! the time per evaluation can be read off.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
+use handover::control::{GraspController, HandMeasurement};
+use handover::dynamics::{self, DynamicsError};
+use handover::integrate::{dopri5_step, Tolerance};
+use handover::model::{Model, DOF, FINGERS, OBJECT};
+use handover::placement::{
+    placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
+};
+use handover::scenario::{BehaviourSpec, Scenario};
+use handover::sim::{NoObserver, Simulation, Vector, N};
+use handover::state::State;
+use nalgebra::{SMatrix, SVector, Vector3};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// The four-finger grasp: model, state and both hands' controllers holding the object.
+struct Grasp {
+    model: Model,
+    state: State,
+    hands: [GraspController; 2],
+}
+
+fn measure(state: &State, hand: usize) -> HandMeasurement {
+    let (a, b) = (2 * hand, 2 * hand + 1);
+    HandMeasurement {
+        time: state.time,
+        angles: [state.joint_angles(a), state.joint_angles(b)],
+        rates: [state.joint_rates(a), state.joint_rates(b)],
+    }
+}
+
+fn grasp() -> Grasp {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    let model = sim.model;
+    let state = placed_state(
+        &model,
+        &Vector3::from(DEFAULT_OBJECT_POSE),
+        &TABLE_II_PLACEMENTS.map(Some),
+        &table_ii_joints(),
+    )
+    .expect("Table II's placements are reachable");
+    // Both hands take hold as their strategies do: the giver with its grip and estimator, the
+    // receiver with its initial grip.
+    let mut hands = sim.hands;
+    sim.giver.start(&mut hands[0], &measure(&state, 0));
+    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
+    receiver.strategy.touch(&mut hands[1], &measure(&state, 1));
+    Grasp {
+        model,
+        state,
+        hands,
+    }
+}
+
+fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
+    let u = [
+        hands[0].update(&measure(state, 0)),
+        hands[1].update(&measure(state, 1)),
+    ];
+    [
+        u[0].torques[0],
+        u[0].torques[1],
+        u[1].torques[0],
+        u[1].torques[1],
+    ]
+}
+
+/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures].
+fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> {
+    let mut s = g.state;
+    s.time = t;
+    s.position = y.fixed_rows::<DOF>(0).into_owned();
+    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
+    let m = [measure(&s, 0), measure(&s, 1)];
+    let u = [g.hands[0].update(&m[0]), g.hands[1].update(&m[1])];
+    let tau = [
+        u[0].torques[0],
+        u[0].torques[1],
+        u[1].torques[0],
+        u[1].torques[1],
+    ];
+    let e = dynamics::evaluate(&g.model, &s, &tau)?;
+    let mut dy = Vector::zeros();
+    dy.fixed_rows_mut::<DOF>(0).copy_from(&s.velocity);
+    dy.fixed_rows_mut::<DOF>(DOF).copy_from(&e.acceleration);
+    dy[2 * DOF] = (0..FINGERS)
+        .map(|i| tau[i].dot(&s.joint_rates(i)))
+        .sum::<f64>();
+    dy[2 * DOF + 1] = e.friction_power;
+    dy[2 * DOF + 2] = g.hands[0].damping_power(&m[0]) + g.hands[1].damping_power(&m[1]);
+    Ok(dy)
+}
+
+fn initial_vector(state: &State) -> Vector {
+    let mut y = Vector::zeros();
+    y.fixed_rows_mut::<DOF>(0).copy_from(&state.position);
+    y.fixed_rows_mut::<DOF>(DOF).copy_from(&state.velocity);
+    y
+}
+
+fn tolerance() -> Tolerance<N> {
+    let o = handover::sim::Options::default();
+    let mut absolute = Vector::repeat(o.position_tolerance);
+    for k in DOF..2 * DOF {
+        absolute[k] = o.velocity_tolerance;
+    }
+    for k in 2 * DOF..N {
+        absolute[k] = 1e-9;
+    }
+    Tolerance {
+        relative: o.relative_tolerance,
+        absolute,
+    }
+}
+
+fn bench_grasp(c: &mut Criterion) {
+    let g = grasp();
+    let tau = torques(&g.hands, &g.state);
+    let mut group = c.benchmark_group("grasp");
+    group
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(50);
+
+    group.bench_function("evaluate", |b| {
+        b.iter(|| dynamics::evaluate(black_box(&g.model), black_box(&g.state), black_box(&tau)))
+    });
+
+    let m = measure(&g.state, 0);
+    group.bench_function("controller_update", |b| {
+        b.iter(|| black_box(&g.hands[0]).update(black_box(&m)))
+    });
+
+    // Both hands and the dynamics: one evaluation of the closed loop's vector field.
+    let y0 = initial_vector(&g.state);
+    group.bench_function("vector_field", |b| {
+        b.iter(|| vector_field(black_box(&g), 0.0, black_box(&y0)))
+    });
+
+    let tol = tolerance();
+    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y);
+    let dy0 = f(0.0, &y0).expect("the grasp evaluates");
+    group.bench_function("dopri5_step", |b| {
+        b.iter(|| {
+            dopri5_step(
+                &mut f,
+                0.0,
+                black_box(&y0),
+                black_box(&dy0),
+                black_box(1e-3),
+                &tol,
+            )
+        })
+    });
+    group.finish();
+}
+
+/// The stages of one evaluation, each for all four fingers.
+fn bench_parts(c: &mut Criterion) {
+    let g = grasp();
+    let x = g.state.position;
+    let v = g.state.velocity;
+    let (kin, dynm, _) = dynamics::kinematics_stage(&g.model, &x, &v);
+    let mut group = c.benchmark_group("parts");
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .sample_size(30);
+
+    group.bench_function("kinematics_stage", |b| {
+        b.iter(|| dynamics::kinematics_stage(black_box(&g.model), black_box(&x), black_box(&v)))
+    });
+    group.bench_function("finger_kinematics_x4", |b| {
+        b.iter(|| {
+            let (x, v) = (black_box(&x), black_box(&v));
+            std::array::from_fn::<_, FINGERS, _>(|i| {
+                let q = x.fixed_rows::<3>(3 * i).into_owned();
+                let qd = v.fixed_rows::<3>(3 * i).into_owned();
+                g.model.fingers[i].kinematics(&q, &qd)
+            })
+        })
+    });
+    group.bench_function("finger_dynamics_x4", |b| {
+        b.iter(|| {
+            let (x, v) = (black_box(&x), black_box(&v));
+            std::array::from_fn::<_, FINGERS, _>(|i| {
+                let q = x.fixed_rows::<3>(3 * i).into_owned();
+                let qd = v.fixed_rows::<3>(3 * i).into_owned();
+                g.model.fingers[i].dynamics(&q, &qd, g.model.gravity)
+            })
+        })
+    });
+    group.bench_function("contact_frame_x4", |b| {
+        b.iter(|| {
+            let (x, v) = (black_box(&x), black_box(&v));
+            let pose = x.fixed_rows::<3>(OBJECT).into_owned();
+            let twist = v.fixed_rows::<3>(OBJECT).into_owned();
+            std::array::from_fn::<_, FINGERS, _>(|i| {
+                let qd = v.fixed_rows::<3>(3 * i).into_owned();
+                dynamics::contact_frame(&g.model, i, &kin[i], &qd, &pose, &twist)
+            })
+        })
+    });
+    group.bench_function("mass_cholesky_inverse_x4", |b| {
+        b.iter(|| black_box(&dynm).map(|d| d.mass.cholesky().map(|c| c.inverse())))
+    });
+    // The 8×8 Schur complement of the four rolling contacts, as nalgebra's LU solves it.
+    let mut s = SMatrix::<f64, 8, 8>::identity();
+    for k in 0..8 {
+        for l in 0..8 {
+            s[(k, l)] += 0.1 / (1.0 + (k + 2 * l) as f64);
+        }
+    }
+    let rhs = SVector::<f64, 8>::from_fn(|k, _| k as f64 - 3.5);
+    group.bench_function("schur_lu_solve_8x8", |b| {
+        b.iter(|| black_box(&s).lu().solve(black_box(&rhs)))
+    });
+    group.finish();
+}
+
+fn fig1() -> Simulation {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
+
+fn one_hand() -> Simulation {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::None;
+    sc.timeline.end = 3.0;
+    let mut sim = sc.build().expect("the one-hand scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
+
+fn bench_scenarios(c: &mut Criterion) {
+    for (name, sim) in [("fig1", fig1()), ("one_hand_3s", one_hand())] {
+        let mut s = sim.clone();
+        let start = Instant::now();
+        let report = s.run(&mut NoObserver);
+        let wall = start.elapsed();
+        let st = report.stats;
+        eprintln!(
+            "{name}: {:?}, {} steps, {} rejected, {} evaluations, {} events, one run {:.2} ms \
+             = {:.0} ns per evaluation",
+            report.termination,
+            st.steps,
+            st.rejected,
+            st.evaluations,
+            st.events,
+            wall.as_secs_f64() * 1e3,
+            wall.as_secs_f64() * 1e9 / st.evaluations as f64,
+        );
+    }
+    let mut group = c.benchmark_group("scenario");
+    group
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .sample_size(10);
+    for (name, sim) in [("fig1", fig1()), ("one_hand_3s", one_hand())] {
+        group.bench_function(name, |b| {
+            b.iter_batched(
+                || sim.clone(),
+                |mut s| s.run(&mut NoObserver),
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_grasp, bench_parts, bench_scenarios);
+criterion_main!(benches);

@@ -75,6 +75,7 @@ pub fn closed_loop_evaluation(
 
 /// The per-finger relations (9)/(16) and (10)/(17) and (12) for the fingers (a, b) of one hand
 /// that carries `load_share` of the weight in its equilibrium (1: the whole weight, 0: none).
+#[allow(clippy::too_many_arguments)]
 fn finger_relations(
     out: &mut Vec<Relation>,
     model: &Model,

@@ -236,7 +236,7 @@ fn solve_schur(
                 p = r;
             }
         }
-        if !(a[p][col].abs() > 1e-13 * scale) {
+        if a[p][col].is_nan() || a[p][col].abs() <= 1e-13 * scale {
             return Err(singular);
         }
         a.swap(col, p);
