@@ -413,3 +413,130 @@ pub fn force_angles(e: &Evaluation, state: &State) -> [f64; FINGERS] {
         }
     })
 }
+
+/// One settled state of a scenario and the equilibrium relations evaluated there.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CheckStage {
+    /// Which state: `giver alone`, `both hands`, `receiver alone`.
+    pub name: String,
+    /// Time at which the state was taken [s].
+    pub time: f64,
+    /// Largest joint or object speed there [rad/s, m/s].
+    pub speed: f64,
+    /// The relations.
+    pub relations: Vec<Relation>,
+}
+
+/// Why an equilibrium check could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CheckError {
+    /// The scenario is invalid.
+    #[error("invalid scenario: {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
+    Invalid(Vec<crate::scenario::InvalidValue>),
+    /// A simulation failed.
+    #[error("{stage}: {error}")]
+    Failed {
+        /// The stage.
+        stage: String,
+        /// The failure.
+        error: crate::sim::SimError,
+    },
+}
+
+/// Largest joint (of unlocked fingers) or object speed [rad/s, m/s].
+pub fn max_speed(state: &State) -> f64 {
+    let mut v: f64 = state
+        .object_velocity()
+        .amax()
+        .max(state.object_angular_velocity().abs());
+    for i in 0..FINGERS {
+        if !state.locked[i] {
+            v = v.max(state.joint_rates(i).amax());
+        }
+    }
+    v
+}
+
+/// Runs `sim` on from its current time in one-second pieces until every speed is below
+/// `speed` (or `limit` seconds have passed).
+pub fn settle(sim: &mut Simulation, speed: f64, limit: f64, stage: &str) -> Result<(), CheckError> {
+    let start = sim.state.time;
+    sim.options.record_interval = None;
+    loop {
+        let report = sim.run(&mut crate::sim::NoObserver);
+        if let Termination::Failed(error) = report.termination {
+            return Err(CheckError::Failed {
+                stage: stage.into(),
+                error,
+            });
+        }
+        if max_speed(&sim.state) < speed || sim.state.time >= start + limit {
+            return Ok(());
+        }
+        sim.options.end_time = sim.state.time + 1.0;
+    }
+}
+
+/// Simulates a scenario to its settled states and evaluates the paper's equilibrium relations
+/// there: the giver alone before t_0 ((9)–(15)); with a receiver, both hands with the transfer
+/// postponed until they have settled ((16)–(23)); and, when the hand-over succeeds, the receiver
+/// alone at its final rest ((9)–(15) for fingers 3, 4 with its final grip).
+pub fn equilibrium_check(
+    scenario: &crate::scenario::Scenario,
+) -> Result<Vec<CheckStage>, CheckError> {
+    const SPEED: f64 = 1e-11;
+    const LIMIT: f64 = 300.0;
+    let mut stages = Vec::new();
+    let stage = |name: &str, sim: &Simulation, relations| CheckStage {
+        name: name.into(),
+        time: sim.state.time,
+        speed: max_speed(&sim.state),
+        relations,
+    };
+    let failed = |stage: &str| {
+        let stage = stage.to_string();
+        move |e: DynamicsError| CheckError::Failed {
+            stage: stage.clone(),
+            error: e.into(),
+        }
+    };
+    // The giver alone.
+    let mut alone = scenario.clone();
+    alone.receiver.behaviour = crate::scenario::BehaviourSpec::None;
+    alone.timeline.end = 1.0;
+    let mut sim = alone.build().map_err(CheckError::Invalid)?;
+    settle(&mut sim, SPEED, LIMIT, "giver alone")?;
+    let rel =
+        one_hand_relations(&sim.model, &sim.state, &sim.hands, 0).map_err(failed("giver alone"))?;
+    stages.push(stage("giver alone", &sim, rel));
+    if !scenario.has_receiver() {
+        return Ok(stages);
+    }
+    // Both hands, the transfer postponed.
+    let mut both = scenario.clone();
+    both.timeline.transfer_start = f64::MAX;
+    both.timeline.end = scenario.timeline.receiver_contact + 1.0;
+    let mut sim = both.build().map_err(CheckError::Invalid)?;
+    settle(&mut sim, SPEED, LIMIT, "both hands")?;
+    let rel =
+        two_hand_relations(&sim.model, &sim.state, &sim.hands).map_err(failed("both hands"))?;
+    stages.push(stage("both hands", &sim, rel));
+    // The receiver alone after a successful hand-over.
+    let mut sim = scenario.build().map_err(CheckError::Invalid)?;
+    sim.options.record_interval = None;
+    let report = sim.run(&mut crate::sim::NoObserver);
+    if let Termination::Failed(error) = report.termination {
+        return Err(CheckError::Failed {
+            stage: "hand-over".into(),
+            error,
+        });
+    }
+    if outcome(&sim, &report) == Some(Outcome::HandedOver) {
+        sim.options.end_time = sim.state.time + 1.0;
+        settle(&mut sim, SPEED, LIMIT, "receiver alone")?;
+        let rel = one_hand_relations(&sim.model, &sim.state, &sim.hands, 1)
+            .map_err(failed("receiver alone"))?;
+        stages.push(stage("receiver alone", &sim, rel));
+    }
+    Ok(stages)
+}

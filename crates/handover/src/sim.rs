@@ -284,6 +284,9 @@ pub struct Simulation {
     events: Vec<Event>,
     last_motion: Option<f64>,
     started: bool,
+    /// Per contact: whether a sliding contact has slipped measurably since it began to slide
+    /// (only then does its slip velocity's zero crossing mean that slip stopped).
+    slip_armed: [bool; FINGERS],
 }
 
 /// Everything one evaluation of the closed loop derives.
@@ -405,6 +408,10 @@ fn drift(state: &State, e: &Evaluation) -> (f64, f64) {
 /// Number of guard slots: five per contact and one per strategy.
 const GUARDS: usize = 5 * FINGERS + 2;
 const INACTIVE: f64 = f64::INFINITY;
+/// Slip speed a sliding contact must exceed before its slip counts as begun [m/s].
+const SLIP_SLACK: f64 = 1e-10;
+/// Slip acceleration against its direction that makes a fresh slip inconsistent [m/s²].
+const SLIP_ACCEL_SLACK: f64 = 1e-9;
 /// Penetration a separated contact may reach before its impact event fires [m].
 const GAP_SLACK: f64 = 1e-12;
 
@@ -415,6 +422,7 @@ fn guards(
     s: &Snapshot,
     giver: &Giver,
     receiver: Option<&Receiver>,
+    slip_armed: &[bool; FINGERS],
 ) -> [f64; GUARDS] {
     let mut g = [INACTIVE; GUARDS];
     let mu = model.friction.mu();
@@ -432,11 +440,15 @@ fn guards(
             }
             ContactMode::Sliding(dir) => {
                 g[5 * i] = f;
-                g[5 * i + 2] = dir.sign() * c.slip_velocity;
+                if slip_armed[i] {
+                    g[5 * i + 2] = dir.sign() * c.slip_velocity;
+                }
                 g[5 * i + 3] = half_height - c.point_in_object.y.abs();
             }
+            // A separated fingertip can strike its face only where the face is: beyond the
+            // face's ends (|Y| > h_o / 2) it passes the object (corners are not modelled).
             ContactMode::Separated => {
-                if !state.locked[i] {
+                if !state.locked[i] && c.point_in_object.y.abs() <= half_height {
                     g[5 * i + 4] = c.gap + GAP_SLACK;
                 }
             }
@@ -473,6 +485,7 @@ impl Simulation {
             events: Vec::new(),
             last_motion: None,
             started: false,
+            slip_armed: [false; FINGERS],
         }
     }
 
@@ -617,6 +630,7 @@ impl Simulation {
                 &s1,
                 &self.giver,
                 self.receiver.as_ref().map(|r| &r.strategy),
+                &self.slip_armed,
             );
             let crossing = (0..GUARDS).any(|k| g0[k] >= 0.0 && g1[k] < 0.0);
             let mut event_at = None;
@@ -682,6 +696,7 @@ impl Simulation {
                 dy = step.dy1;
                 g0 = g1;
             }
+            self.arm_slips(&s1);
             self.track_motion();
             if self.dropped() {
                 self.log(EventKind::Dropped, obs);
@@ -761,6 +776,7 @@ impl Simulation {
             &s,
             &self.giver,
             self.receiver.as_ref().map(|r| &r.strategy),
+            &self.slip_armed,
         ))
     }
 
@@ -779,6 +795,7 @@ impl Simulation {
                 &snap,
                 &sim.giver,
                 sim.receiver.as_ref().map(|r| &r.strategy),
+                &sim.slip_armed,
             ))
         };
         // Bisection on "some guard has crossed by t", which finds the earliest crossing.
@@ -956,6 +973,7 @@ impl Simulation {
                 Some((i, to, reason)) => {
                     let from = self.state.modes[i];
                     self.state.modes[i] = to;
+                    self.slip_armed[i] = false;
                     if to == ContactMode::Rolling {
                         let (_, _, c) = dynamics::kinematics_stage(
                             &self.model,
@@ -1027,8 +1045,6 @@ impl Simulation {
                     )));
                 }
                 ContactMode::Sliding(dir) => {
-                    // Slip stopped (or is about to reverse): try rolling; the next pass turns it
-                    // back into sliding the other way if the cone fails.
                     let a = &e.acceleration;
                     let slip_accel = c
                         .tangent_row
@@ -1039,12 +1055,21 @@ impl Simulation {
                             .dot(&a.fixed_rows::<3>(OBJECT).into_owned())
                         + c.tangent_bias;
                     let v = dir.sign() * c.slip_velocity;
-                    if v < 0.0 || (v <= 1e-12 && dir.sign() * slip_accel < 0.0) {
+                    // Slip stopped (its velocity crossed zero), or a slip that has just begun
+                    // accelerates against its direction: try rolling; the next pass turns it
+                    // into sliding the other way if the cone fails.
+                    let stopped = self.slip_armed[i] && v < 0.0;
+                    let wrong_way = !self.slip_armed[i]
+                        && (v < -SLIP_SLACK || dir.sign() * slip_accel < -SLIP_ACCEL_SLACK);
+                    if stopped || wrong_way {
                         return Ok(Some((i, ContactMode::Rolling, ModeReason::SlipStopped)));
                     }
                 }
                 ContactMode::Separated
-                    if !self.state.locked[i] && c.gap < -GAP_SLACK && c.approach_velocity > 0.0 =>
+                    if !self.state.locked[i]
+                        && c.gap < -GAP_SLACK
+                        && c.approach_velocity > 0.0
+                        && c.point_in_object.y.abs() <= half_height =>
                 {
                     return Ok(Some((i, ContactMode::Rolling, ModeReason::Impact)));
                 }
@@ -1052,6 +1077,17 @@ impl Simulation {
             }
         }
         Ok(None)
+    }
+
+    /// Arms the slip-stop guard of sliding contacts that have slipped measurably.
+    fn arm_slips(&mut self, s: &Snapshot) {
+        for i in 0..FINGERS {
+            if let ContactMode::Sliding(dir) = self.state.modes[i] {
+                if dir.sign() * s.evaluation.contacts[i].slip_velocity > SLIP_SLACK {
+                    self.slip_armed[i] = true;
+                }
+            }
+        }
     }
 
     fn track_motion(&mut self) {
