@@ -67,7 +67,7 @@ impl Default for Options {
             relative_tolerance: 1e-8,
             position_tolerance: 1e-10,
             velocity_tolerance: 1e-8,
-            max_step: 5e-3,
+            max_step: 0.02,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),

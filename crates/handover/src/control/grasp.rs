@@ -195,8 +195,9 @@ pub enum HandMode {
     Idle,
     /// The grasp law (6).
     Grasp,
-    /// Opening: each fingertip driven to a target away from the other by a task-space spring
-    /// and damper, its orientation held; gravity compensated, joint damping kept.
+    /// Opening: each fingertip driven by a task-space spring and damper to a target
+    /// `opening.distance` farther from the other tip (reachable by the hand's own inverse
+    /// kinematics), its orientation held; gravity compensated, joint damping kept.
     Open {
         /// Tip-centre targets of fingers a and b [m].
         targets: [Vector2<f64>; 2],
@@ -211,7 +212,7 @@ pub enum HandMode {
 pub struct OpeningGains {
     /// Distance each fingertip is driven outward, along the line between the two tips [m].
     pub distance: f64,
-    /// Task-space stiffness [N/m].
+    /// Task-space stiffness towards the tip target [N/m].
     pub stiffness: f64,
     /// Task-space damping [N·s/m].
     pub damping: f64,
@@ -225,7 +226,7 @@ impl Default for OpeningGains {
             distance: 0.01,
             stiffness: 100.0,
             damping: 1.0,
-            orientation_stiffness: 0.01,
+            orientation_stiffness: 0.1,
         }
     }
 }
@@ -316,19 +317,41 @@ impl GraspController {
         };
     }
 
-    /// Opens the hand: each fingertip is driven `opening.distance` away from the other.
+    /// Opens the hand: each fingertip is driven `opening.distance` farther from the other tip,
+    /// its orientation kept (the distance is halved until the hand's inverse kinematics reaches
+    /// the target; at worst the tip holds where it is).
     pub fn open(&mut self, m: &HandMeasurement) {
         let tips = [0, 1].map(|k| self.fingers[k].tip_position(&m.angles[k]));
+        let orientations = m.angles.map(|q| Finger::orientation(&q));
         let d = tips[0] - tips[1];
         let away = if d.norm() > 0.0 {
             d / d.norm()
         } else {
             Vector2::new(-1.0, 0.0)
         };
-        let s = self.opening.distance;
+        let targets = [0, 1].map(|k| {
+            let outward = if k == 0 { away } else { -away };
+            let elbow = if m.angles[k][1] >= 0.0 {
+                crate::model::Elbow::Positive
+            } else {
+                crate::model::Elbow::Negative
+            };
+            let mut s = self.opening.distance;
+            for _ in 0..8 {
+                let target = tips[k] + outward * s;
+                if self.fingers[k]
+                    .inverse_kinematics(target, orientations[k], elbow)
+                    .is_ok()
+                {
+                    return target;
+                }
+                s *= 0.5;
+            }
+            tips[k]
+        });
         self.mode = HandMode::Open {
-            targets: [tips[0] + away * s, tips[1] - away * s],
-            orientations: m.angles.map(|q| Finger::orientation(&q)),
+            targets,
+            orientations,
         };
     }
 
@@ -454,11 +477,10 @@ impl GraspController {
                 let o = &self.opening;
                 for k in 0..2 {
                     let jt = kin[k].jacobian.transpose();
-                    let gravity = both[k].1;
                     let force =
                         (targets[k] - tips[k]) * o.stiffness - tip_velocities[k] * o.damping;
                     let turn = -o.orientation_stiffness * (kin[k].orientation - orientations[k]);
-                    torques[k] = gravity - m.rates[k] * self.gains.damping
+                    torques[k] = both[k].1 - m.rates[k] * self.gains.damping
                         + jt * force
                         + Vector3::repeat(turn);
                 }
