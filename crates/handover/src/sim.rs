@@ -95,6 +95,8 @@ pub enum ModeReason {
     Impact,
     /// Placed in contact.
     Placed,
+    /// Chosen by the search over mode combinations when one-at-a-time repair cycled.
+    Search,
 }
 
 impl ModeReason {
@@ -108,6 +110,7 @@ impl ModeReason {
             ModeReason::OffFace => "off-face",
             ModeReason::Impact => "impact",
             ModeReason::Placed => "placed",
+            ModeReason::Search => "search",
         }
     }
 }
@@ -913,7 +916,8 @@ impl Simulation {
         }
         crate::placement::engage_rolling_references(&self.model, &mut self.state);
         dynamics::project(&self.model, &mut self.state)?;
-        let impulse = dynamics::project_velocity(&self.model, &mut self.state)?;
+        let (normal_impulse, tangential_impulse) =
+            dynamics::project_velocity(&self.model, &mut self.state)?;
         for i in 2..4 {
             self.log(
                 EventKind::Contact {
@@ -927,8 +931,8 @@ impl Simulation {
             self.log(
                 EventKind::Impact {
                     finger: i,
-                    normal_impulse: impulse[2 * i],
-                    tangential_impulse: impulse[2 * i + 1],
+                    normal_impulse: normal_impulse[i],
+                    tangential_impulse: tangential_impulse[i],
                 },
                 obs,
             );
@@ -970,40 +974,14 @@ impl Simulation {
         for _ in 0..32 {
             match self.mode_violation()? {
                 None => return Ok(changed),
+                Some((i, _, ModeReason::Impact)) => {
+                    self.impact(i, obs)?;
+                    changed = true;
+                }
                 Some((i, to, reason)) => {
-                    let from = self.state.modes[i];
-                    self.state.modes[i] = to;
-                    self.slip_armed[i] = false;
+                    self.switch(i, to, reason, obs);
                     if to == ContactMode::Rolling {
-                        let (_, _, c) = dynamics::kinematics_stage(
-                            &self.model,
-                            &self.state.position,
-                            &self.state.velocity,
-                        );
-                        self.state.rolling_reference[i] = c[i].rolling_coordinate;
-                    }
-                    self.log(
-                        EventKind::Contact {
-                            finger: i,
-                            from,
-                            to,
-                            reason,
-                        },
-                        obs,
-                    );
-                    if reason == ModeReason::Impact || to == ContactMode::Rolling {
                         dynamics::project(&self.model, &mut self.state)?;
-                        let imp = dynamics::project_velocity(&self.model, &mut self.state)?;
-                        if reason == ModeReason::Impact {
-                            self.log(
-                                EventKind::Impact {
-                                    finger: i,
-                                    normal_impulse: imp[2 * i],
-                                    tangential_impulse: imp[2 * i + 1],
-                                },
-                                obs,
-                            );
-                        }
                     } else {
                         dynamics::project_velocity(&self.model, &mut self.state)?;
                     }
@@ -1011,9 +989,182 @@ impl Simulation {
                 }
             }
         }
+        // The one-at-a-time repair cycles: search the combinations.
+        self.search_modes(obs)?;
+        Ok(true)
+    }
+
+    /// Sets contact `i` to mode `to` and logs it.
+    fn switch(&mut self, i: usize, to: ContactMode, reason: ModeReason, obs: &mut dyn Observer) {
+        let from = self.state.modes[i];
+        self.state.modes[i] = to;
+        self.slip_armed[i] = false;
+        if to == ContactMode::Rolling {
+            let (_, _, c) =
+                dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
+            self.state.rolling_reference[i] = c[i].rolling_coordinate;
+        }
+        self.log(
+            EventKind::Contact {
+                finger: i,
+                from,
+                to,
+                reason,
+            },
+            obs,
+        );
+    }
+
+    /// An inelastic impact of the separated fingertip `i` on its face: the contact becomes
+    /// rolling and impulses bring every active contact's relative velocity to zero; under
+    /// Coulomb friction an impulse outside the cone makes it a sliding impact (normal impulse
+    /// P with μ P against the slip) instead.
+    fn impact(&mut self, i: usize, obs: &mut dyn Observer) -> Result<(), SimError> {
+        let (_, _, c) =
+            dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
+        let slip = c[i].slip_velocity;
+        self.switch(i, ContactMode::Rolling, ModeReason::Impact, obs);
+        dynamics::project_position(&self.model, &mut self.state)?;
+        let before = self.state;
+        let (mut normal, mut tangential) =
+            dynamics::project_velocity(&self.model, &mut self.state)?;
+        if tangential[i].abs() > self.model.friction.mu() * normal[i] && normal[i] > 0.0 {
+            let dir = SlipDirection::of(slip);
+            self.state = before;
+            self.switch(i, ContactMode::Sliding(dir), ModeReason::Impact, obs);
+            (normal, tangential) = dynamics::project_velocity(&self.model, &mut self.state)?;
+        }
+        self.log(
+            EventKind::Impact {
+                finger: i,
+                normal_impulse: normal[i],
+                tangential_impulse: tangential[i],
+            },
+            obs,
+        );
+        Ok(())
+    }
+
+    /// Searches the combinations of modes of the contacts that touch or are at zero gap, fewest
+    /// changes first, for one that is consistent; applies and logs it.
+    fn search_modes(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
+        let coulomb = matches!(self.model.friction, Friction::Coulomb { .. });
+        let half_height = 0.5 * self.model.object.height;
+        let original = self.state;
+        let (_, _, c) =
+            dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
+        let mut free = [false; FINGERS];
+        for i in 0..FINGERS {
+            free[i] = !self.state.locked[i]
+                && c[i].point_in_object.y.abs() <= half_height
+                && (self.state.modes[i].touching() || c[i].gap.abs() <= 1e-9);
+        }
+        let options: &[ContactMode] = if coulomb {
+            &[
+                ContactMode::Rolling,
+                ContactMode::Sliding(SlipDirection::Positive),
+                ContactMode::Sliding(SlipDirection::Negative),
+                ContactMode::Separated,
+            ]
+        } else {
+            &[ContactMode::Rolling, ContactMode::Separated]
+        };
+        let n = options.len();
+        let combos = n.pow(FINGERS as u32);
+        for changes in 0..=FINGERS {
+            for code in 0..combos {
+                let mut modes = original.modes;
+                let mut k = code;
+                let mut count = 0;
+                let mut valid = true;
+                for i in 0..FINGERS {
+                    let m = options[k % n];
+                    k /= n;
+                    if !free[i] {
+                        valid &= m == options[0];
+                        continue;
+                    }
+                    if m != original.modes[i] {
+                        count += 1;
+                        modes[i] = m;
+                    }
+                }
+                if !valid || count != changes {
+                    continue;
+                }
+                self.state = original;
+                self.state.modes = modes;
+                for i in 0..FINGERS {
+                    if modes[i] == ContactMode::Rolling && original.modes[i] != ContactMode::Rolling
+                    {
+                        self.state.rolling_reference[i] = c[i].rolling_coordinate;
+                    }
+                }
+                if self.consistent()? {
+                    let chosen = self.state;
+                    self.state = original;
+                    for i in 0..FINGERS {
+                        if chosen.modes[i] != original.modes[i] {
+                            self.switch(i, chosen.modes[i], ModeReason::Search, obs);
+                        }
+                    }
+                    self.state = chosen;
+                    dynamics::project(&self.model, &mut self.state)?;
+                    return Ok(());
+                }
+            }
+        }
+        self.state = original;
         Err(SimError::InconsistentModes {
             time: self.state.time,
         })
+    }
+
+    /// Whether the current modes are consistent: compressive normal forces, rolling forces inside
+    /// the cone, slip consistent with its direction, and no separated contact at zero gap being
+    /// driven into its face.
+    fn consistent(&mut self) -> Result<bool, SimError> {
+        let s = self.snapshot()?;
+        let e = &s.evaluation;
+        let mu = self.model.friction.mu();
+        let a = &e.acceleration;
+        let tol = 1e-9;
+        for i in 0..FINGERS {
+            if self.state.locked[i] {
+                continue;
+            }
+            let c = &e.contacts[i];
+            let ai = a.fixed_rows::<3>(3 * i).into_owned();
+            let ao = a.fixed_rows::<3>(OBJECT).into_owned();
+            let f = e.normal_force[i];
+            match self.state.modes[i] {
+                ContactMode::Rolling => {
+                    if f < -tol || e.tangential_force[i].abs() > mu * f.max(0.0) + tol {
+                        return Ok(false);
+                    }
+                    if c.slip_velocity.abs() > 1e-9 {
+                        return Ok(false);
+                    }
+                }
+                ContactMode::Sliding(dir) => {
+                    let slip_accel = c.tangent_row.dot(&ai, &ao) + c.tangent_bias;
+                    let v = dir.sign() * c.slip_velocity;
+                    if f < -tol || v < -1e-9 || (v.abs() <= 1e-9 && dir.sign() * slip_accel < -tol)
+                    {
+                        return Ok(false);
+                    }
+                }
+                ContactMode::Separated => {
+                    if c.gap.abs() <= 1e-9 && c.approach_velocity >= -1e-9 {
+                        let approach_accel = c.normal_row.dot(&ai, &ao) + c.normal_bias;
+                        if approach_accel > tol {
+                            return Ok(false);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(true)
     }
 
     /// The most urgent inconsistency of the current modes, if any.

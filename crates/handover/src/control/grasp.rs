@@ -317,6 +317,16 @@ impl GraspController {
         };
     }
 
+    /// Holds the estimator: the load term stays at the current estimate (or load) from now on.
+    pub fn hold_load(&mut self, m: &HandMeasurement) {
+        self.load = LoadLaw::Constant(self.load_value(m.time, &m.angles));
+    }
+
+    /// Replaces the load term by a given value from now on [kg].
+    pub fn set_load(&mut self, load: f64) {
+        self.load = LoadLaw::Constant(load);
+    }
+
     /// Opens the hand: each fingertip is driven `opening.distance` farther from the other tip,
     /// its orientation kept (the distance is halved until the hand's inverse kinematics reaches
     /// the target; at worst the tip holds where it is).

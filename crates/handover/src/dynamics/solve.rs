@@ -385,6 +385,13 @@ pub fn constraint_violation(model: &Model, state: &State) -> f64 {
 /// kinetic-energy-metric change (Δx = −M_s⁻¹ aᵀ (a M_s⁻¹ aᵀ)⁻¹ Φ), then velocities onto a ẋ = 0
 /// the same way. Returns the largest position violation found before projecting [m].
 pub fn project(model: &Model, state: &mut State) -> Result<f64, DynamicsError> {
+    let before = project_position(model, state)?;
+    project_velocity(model, state)?;
+    Ok(before)
+}
+
+/// The position part of [`project`]: returns the largest violation before projecting [m].
+pub fn project_position(model: &Model, state: &mut State) -> Result<f64, DynamicsError> {
     let time = state.time;
     let mut before = None;
     for _ in 0..4 {
@@ -412,37 +419,42 @@ pub fn project(model: &Model, state: &mut State) -> Result<f64, DynamicsError> {
         let lambda = solve_schur(&s.matrix, &residual, &rows.map(|r| r.is_some()), time)?;
         apply_columns(&mut state.position, &s, &lambda, 1.0);
     }
-    project_velocity(model, state)?;
     Ok(before.unwrap_or(0.0))
 }
 
-/// Projects the velocities onto the active velocity constraints a ẋ = 0 (least change in the
-/// kinetic-energy metric; this removes energy, never adds it). Returns the impulses applied by
-/// slot (2i normal, 2i+1 rolling) [N·s].
+/// Projects the velocities onto the active velocity constraints a ẋ = 0 by impulses along the
+/// contacts' force columns: least change in the kinetic-energy metric for rolling contacts (this
+/// removes energy, never adds it), and for a sliding contact a normal impulse P carrying its
+/// Coulomb impulse μ σ P along the tangent. Returns the normal and tangential impulse of each
+/// contact [N·s] (the tangential one along t_ci; the impulse on the finger is its negative).
 pub fn project_velocity(
     model: &Model,
     state: &mut State,
-) -> Result<SVector<f64, SLOTS>, DynamicsError> {
+) -> Result<([f64; FINGERS], [f64; FINGERS]), DynamicsError> {
     let time = state.time;
     let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
     let (minv, minv_object) = inverse_masses(model, state, &dynm)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
-    let mut rows = [None; SLOTS];
+    let (rows, cols) = active_rows(model, state, &contacts);
     let mut rhs = SVector::<f64, SLOTS>::zeros();
     for i in 0..FINGERS {
-        if state.modes[i].touching() {
-            rows[2 * i] = Some(contacts[i].normal_row);
-            rhs[2 * i] = contacts[i].approach_velocity;
-        }
-        if state.modes[i] == ContactMode::Rolling {
-            rows[2 * i + 1] = Some(contacts[i].tangent_row);
-            rhs[2 * i + 1] = contacts[i].slip_velocity;
-        }
+        rhs[2 * i] = contacts[i].approach_velocity;
+        rhs[2 * i + 1] = contacts[i].slip_velocity;
     }
-    let s = schur(&minv, &minv_object, &rows, &rows);
+    let s = schur(&minv, &minv_object, &rows, &cols);
     let impulse = solve_schur(&s.matrix, &rhs, &rows.map(|r| r.is_some()), time)?;
     apply_columns(&mut state.velocity, &s, &impulse, 1.0);
-    Ok(impulse)
+    let mut normal = [0.0; FINGERS];
+    let mut tangential = [0.0; FINGERS];
+    for i in 0..FINGERS {
+        normal[i] = impulse[2 * i];
+        tangential[i] = match state.modes[i] {
+            ContactMode::Rolling => impulse[2 * i + 1],
+            ContactMode::Sliding(dir) => model.friction.mu() * dir.sign() * impulse[2 * i],
+            ContactMode::Separated => 0.0,
+        };
+    }
+    Ok((normal, tangential))
 }
 
 /// Kinetic energy ½ ẋᵀ M_s ẋ of fingers (locked ones included) and object [J].
