@@ -67,7 +67,7 @@ impl Default for Options {
             relative_tolerance: 1e-8,
             position_tolerance: 1e-10,
             velocity_tolerance: 1e-8,
-            max_step: 0.02,
+            max_step: 0.01,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),
@@ -160,6 +160,8 @@ pub struct Event {
 /// One recorded instant.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample<'a> {
+    /// The static model.
+    pub model: &'a Model,
     /// The plant state.
     pub state: &'a State,
     /// The dynamics evaluated there (forces, contacts, kinematics).
@@ -849,6 +851,7 @@ impl Simulation {
             let (state, q) = s;
             let snap = closed_loop(&self.model, &self.hands, &state)?;
             obs.sample(&Sample {
+                model: &self.model,
                 state: &state,
                 evaluation: &snap.evaluation,
                 control: &snap.control,
