@@ -328,3 +328,51 @@ fn phase_changes_are_logged_in_order() {
     assert_eq!(Some(giver[2].0), sim.giver.release_time);
     assert!(phases.windows(2).all(|w| w[0].0 <= w[1].0));
 }
+
+#[test]
+fn the_proposed_giver_never_drops_the_object_whatever_the_receiver_does() {
+    for behaviour in [
+        BehaviourSpec::Robot,
+        BehaviourSpec::Estimating,
+        BehaviourSpec::Weak,
+        BehaviourSpec::Delayed,
+        BehaviourSpec::Slow,
+        BehaviourSpec::Hesitant,
+        BehaviourSpec::Noisy,
+    ] {
+        for friction in [FrictionKind::Ideal, FrictionKind::Coulomb] {
+            let mut sc = Scenario::default();
+            sc.receiver.behaviour = behaviour;
+            sc.contact.friction = friction;
+            sc.contact.mu = 1.0;
+            let (sim, report, w) = run(&sc);
+            let o = outcome(&sim, &report);
+            println!(
+                "{behaviour:?} / {friction:?}: {o:?}, release {:?}, cue {:?}, max angles giver {:.1} receiver {:.1} deg",
+                sim.giver.release_time,
+                sim.receiver.and_then(|r| r.strategy.cue_time),
+                w.giver_angle,
+                w.receiver_angle
+            );
+            assert!(
+                matches!(o, Some(Outcome::HandedOver | Outcome::GiverKept)),
+                "{behaviour:?} / {friction:?}: {o:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_noisy_receiver_is_reproducible_by_its_seed() {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::Noisy;
+    sc.receiver.noise = 0.01;
+    let times = |sc: &Scenario| {
+        let (_, report, _) = run(sc);
+        report.events.iter().map(|e| e.time).collect::<Vec<_>>()
+    };
+    let a = times(&sc);
+    assert_eq!(a, times(&sc));
+    sc.receiver.seed = 2;
+    assert_ne!(a, times(&sc));
+}
