@@ -1,20 +1,23 @@
 //! Benchmarks of the simulator's hot paths, on the paper's four-finger grasp (Table II placements
 //! at the default object pose, both hands holding):
 //!
-//! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 1 µs);
+//! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 1 µs), and
+//!   `grasp/evaluate_into` the same written into a reused `Evaluation`;
+//! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
 //!   pairs of controller updates);
 //! - `grasp/controller_update`: one hand's grasp-controller update (target ≤ 200 ns);
 //! - `parts/*`: the stages of one evaluation, to see where its time goes;
 //! - `scenario/*`: whole runs without output (the paper's Fig. 1: target ≤ 20 ms).
 //!
-//! Sample sizes and times are reduced so that `cargo bench -p handover` takes about two minutes.
-//! Before the scenario group runs, the integration counters of one Fig. 1 run are printed, so that
-//! the time per evaluation can be read off.
+//! Sample sizes and times are reduced, and plots are off, so that `cargo bench -p handover` takes
+//! about a minute on a two-core machine. When a scenario benchmark starts, the integration
+//! counters of one run (steps, evaluations, events) are printed, so that the time per evaluation
+//! can be read off.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
 use handover::control::{GraspController, HandMeasurement};
-use handover::dynamics::{self, DynamicsError};
+use handover::dynamics::{self, DynamicsError, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
 use handover::model::{Model, DOF, FINGERS, OBJECT};
 use handover::placement::{
@@ -23,7 +26,7 @@ use handover::placement::{
 use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Simulation, Vector, N};
 use handover::state::State;
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::Vector3;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -81,8 +84,14 @@ fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGER
     ]
 }
 
-/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures].
-fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> {
+/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures]; the
+/// dynamics are written into the scratch evaluation `e`, as the simulation does.
+fn vector_field(
+    g: &Grasp,
+    t: f64,
+    y: &Vector,
+    e: &mut Evaluation,
+) -> Result<Vector, DynamicsError> {
     let mut s = g.state;
     s.time = t;
     s.position = y.fixed_rows::<DOF>(0).into_owned();
@@ -95,7 +104,7 @@ fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> 
         u[1].torques[0],
         u[1].torques[1],
     ];
-    let e = dynamics::evaluate(&g.model, &s, &tau)?;
+    dynamics::evaluate_into(&g.model, &s, &tau, e)?;
     let mut dy = Vector::zeros();
     dy.fixed_rows_mut::<DOF>(0).copy_from(&s.velocity);
     dy.fixed_rows_mut::<DOF>(DOF).copy_from(&e.acceleration);
@@ -141,6 +150,18 @@ fn bench_grasp(c: &mut Criterion) {
     group.bench_function("evaluate", |b| {
         b.iter(|| dynamics::evaluate(black_box(&g.model), black_box(&g.state), black_box(&tau)))
     });
+    // The same, written into a reused evaluation (as the simulation's vector field does).
+    let mut scratch = Evaluation::zeroed();
+    group.bench_function("evaluate_into", |b| {
+        b.iter(|| {
+            dynamics::evaluate_into(
+                black_box(&g.model),
+                black_box(&g.state),
+                black_box(&tau),
+                &mut scratch,
+            )
+        })
+    });
 
     let m = measure(&g.state, 0);
     group.bench_function("controller_update", |b| {
@@ -150,11 +171,11 @@ fn bench_grasp(c: &mut Criterion) {
     // Both hands and the dynamics: one evaluation of the closed loop's vector field.
     let y0 = initial_vector(&g.state);
     group.bench_function("vector_field", |b| {
-        b.iter(|| vector_field(black_box(&g), 0.0, black_box(&y0)))
+        b.iter(|| vector_field(black_box(&g), 0.0, black_box(&y0), &mut scratch))
     });
 
     let tol = tolerance();
-    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y);
+    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y, &mut scratch);
     let dy0 = f(0.0, &y0).expect("the grasp evaluates");
     group.bench_function("dopri5_step", |b| {
         b.iter(|| {
@@ -217,19 +238,29 @@ fn bench_parts(c: &mut Criterion) {
             })
         })
     });
+    // The 3×3 mass-matrix inverses: closed form (what the solve uses) and by Cholesky.
+    group.bench_function("mass_inverse_x4", |b| {
+        b.iter(|| black_box(&dynm).map(|d| d.mass.try_inverse()))
+    });
     group.bench_function("mass_cholesky_inverse_x4", |b| {
         b.iter(|| black_box(&dynm).map(|d| d.mass.cholesky().map(|c| c.inverse())))
     });
-    // The 8×8 Schur complement of the four rolling contacts, as nalgebra's LU solves it.
-    let mut s = SMatrix::<f64, 8, 8>::identity();
-    for k in 0..8 {
-        for l in 0..8 {
-            s[(k, l)] += 0.1 / (1.0 + (k + 2 * l) as f64);
-        }
-    }
-    let rhs = SVector::<f64, 8>::from_fn(|k, _| k as f64 - 3.5);
-    group.bench_function("schur_lu_solve_8x8", |b| {
-        b.iter(|| black_box(&s).lu().solve(black_box(&rhs)))
+    // The trigonometry of one evaluation: three link angles per finger and the object's angle.
+    group.bench_function("sin_cos_x13", |b| {
+        b.iter(|| {
+            let x = black_box(&x);
+            let mut acc = 0.0;
+            for i in 0..FINGERS {
+                let a = x[3 * i];
+                let bb = a + x[3 * i + 1];
+                let c = bb + x[3 * i + 2];
+                for v in [a, bb, c] {
+                    let (s, c) = v.sin_cos();
+                    acc += s + c;
+                }
+            }
+            acc + x[OBJECT + 2].sin_cos().0
+        })
     });
     group.finish();
 }
@@ -251,33 +282,41 @@ fn one_hand() -> Simulation {
     sim
 }
 
+/// Runs `sim` once and prints its integration counters (to read off the time per evaluation).
+fn print_counters(name: &str, sim: &Simulation) {
+    let mut s = sim.clone();
+    let start = Instant::now();
+    let report = s.run(&mut NoObserver);
+    let wall = start.elapsed();
+    let st = report.stats;
+    eprintln!(
+        "{name}: {:?}, {} steps, {} rejected, {} evaluations, {} events; this run {:.2} ms = \
+         {:.0} ns per evaluation",
+        report.termination,
+        st.steps,
+        st.rejected,
+        st.evaluations,
+        st.events,
+        wall.as_secs_f64() * 1e3,
+        wall.as_secs_f64() * 1e9 / st.evaluations as f64,
+    );
+}
+
 fn bench_scenarios(c: &mut Criterion) {
-    for (name, sim) in [("fig1", fig1()), ("one_hand_3s", one_hand())] {
-        let mut s = sim.clone();
-        let start = Instant::now();
-        let report = s.run(&mut NoObserver);
-        let wall = start.elapsed();
-        let st = report.stats;
-        eprintln!(
-            "{name}: {:?}, {} steps, {} rejected, {} evaluations, {} events, one run {:.2} ms \
-             = {:.0} ns per evaluation",
-            report.termination,
-            st.steps,
-            st.rejected,
-            st.evaluations,
-            st.events,
-            wall.as_secs_f64() * 1e3,
-            wall.as_secs_f64() * 1e9 / st.evaluations as f64,
-        );
-    }
     let mut group = c.benchmark_group("scenario");
     group
         .sampling_mode(SamplingMode::Flat)
         .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(8))
+        .measurement_time(Duration::from_secs(6))
         .sample_size(10);
     for (name, sim) in [("fig1", fig1()), ("one_hand_3s", one_hand())] {
+        // Printed once, and only when the benchmark is selected.
+        let mut printed = false;
         group.bench_function(name, |b| {
+            if !printed {
+                print_counters(name, &sim);
+                printed = true;
+            }
             b.iter_batched(
                 || sim.clone(),
                 |mut s| s.run(&mut NoObserver),
@@ -288,5 +327,10 @@ fn bench_scenarios(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_grasp, bench_parts, bench_scenarios);
+criterion_group! {
+    name = benches;
+    // No plots: they cost more time than the measurements on a two-core machine.
+    config = Criterion::default().without_plots();
+    targets = bench_grasp, bench_parts, bench_scenarios
+}
 criterion_main!(benches);

@@ -1,0 +1,319 @@
+//! Heap allocations on the hot paths, counted with `allocation-counter` (a counting global
+//! allocator in this test binary; it counts the current thread's allocations only, so tests
+//! running in parallel do not disturb each other).
+//!
+//! - one dynamics evaluation, one projection, one Dormand–Prince step of the closed loop and one
+//!   controller update (in each hand mode) allocate nothing;
+//! - the accepted steps of a running simulation between events allocate nothing: a run resumed
+//!   over an event-free interval allocates exactly once, for the event log that its `Report`
+//!   clones, however many steps it takes;
+//! - a whole run allocates only for its event log (a few growths of the `Vec`, and the clone).
+//!
+//! Run with `--nocapture` to see the counts.
+
+use allocation_counter::{measure, AllocationInfo};
+use handover::control::{GraspController, HandMeasurement, HandMode};
+use handover::dynamics::{self, DynamicsError, Evaluation};
+use handover::integrate::{dopri5_step, Tolerance};
+use handover::model::{Model, DOF, FINGERS};
+use handover::placement::{
+    placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
+};
+use handover::scenario::{BehaviourSpec, Scenario};
+use handover::sim::{NoObserver, Report, Simulation, Termination, Vector};
+use handover::state::State;
+use nalgebra::Vector3;
+
+/// The four-finger grasp: model, state and both hands' controllers holding the object.
+struct Grasp {
+    model: Model,
+    state: State,
+    hands: [GraspController; 2],
+}
+
+fn hand_measurement(state: &State, hand: usize) -> HandMeasurement {
+    let (a, b) = (2 * hand, 2 * hand + 1);
+    HandMeasurement {
+        time: state.time,
+        angles: [state.joint_angles(a), state.joint_angles(b)],
+        rates: [state.joint_rates(a), state.joint_rates(b)],
+    }
+}
+
+fn grasp() -> Grasp {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    let model = sim.model;
+    let mut state = placed_state(
+        &model,
+        &Vector3::from(DEFAULT_OBJECT_POSE),
+        &TABLE_II_PLACEMENTS.map(Some),
+        &table_ii_joints(),
+    )
+    .expect("Table II's placements are reachable");
+    // Some motion, so that no velocity-dependent term is trivially zero.
+    for k in 0..DOF {
+        state.velocity[k] = 0.01 * (k as f64 - 7.0);
+    }
+    dynamics::project_velocity(&model, &mut state).expect("the grasp's rows are independent");
+    let mut hands = sim.hands;
+    sim.giver.start(&mut hands[0], &hand_measurement(&state, 0));
+    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
+    receiver
+        .strategy
+        .touch(&mut hands[1], &hand_measurement(&state, 1));
+    Grasp {
+        model,
+        state,
+        hands,
+    }
+}
+
+fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
+    let u = [
+        hands[0].update(&hand_measurement(state, 0)),
+        hands[1].update(&hand_measurement(state, 1)),
+    ];
+    [
+        u[0].torques[0],
+        u[0].torques[1],
+        u[1].torques[0],
+        u[1].torques[1],
+    ]
+}
+
+/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures].
+fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> {
+    let mut s = g.state;
+    s.time = t;
+    s.position = y.fixed_rows::<DOF>(0).into_owned();
+    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
+    let tau = torques(&g.hands, &s);
+    let e = dynamics::evaluate(&g.model, &s, &tau)?;
+    let mut dy = Vector::zeros();
+    dy.fixed_rows_mut::<DOF>(0).copy_from(&s.velocity);
+    dy.fixed_rows_mut::<DOF>(DOF).copy_from(&e.acceleration);
+    dy[2 * DOF] = (0..FINGERS)
+        .map(|i| tau[i].dot(&s.joint_rates(i)))
+        .sum::<f64>();
+    dy[2 * DOF + 1] = e.friction_power;
+    Ok(dy)
+}
+
+fn report(what: &str, info: &AllocationInfo) {
+    println!(
+        "{what}: {} allocations, {} bytes",
+        info.count_total, info.bytes_total
+    );
+}
+
+#[test]
+fn one_dynamics_evaluation_does_not_allocate() {
+    let g = grasp();
+    let tau = torques(&g.hands, &g.state);
+    let mut result = None;
+    let info = measure(|| result = Some(dynamics::evaluate(&g.model, &g.state, &tau)));
+    report("dynamics::evaluate", &info);
+    let e = result.expect("measured").expect("the grasp evaluates");
+    assert!(e.normal_force.iter().all(|f| *f > 0.0), "{e:?}");
+    assert_eq!(info.count_total, 0);
+
+    let mut scratch = Evaluation::zeroed();
+    let mut result = None;
+    let info = measure(|| {
+        result = Some(dynamics::evaluate_into(
+            &g.model,
+            &g.state,
+            &tau,
+            &mut scratch,
+        ))
+    });
+    report("dynamics::evaluate_into", &info);
+    result.expect("measured").expect("the grasp evaluates");
+    assert_eq!(scratch.normal_force, e.normal_force);
+    assert_eq!(info.count_total, 0);
+}
+
+#[test]
+fn projection_does_not_allocate() {
+    let g = grasp();
+    let mut state = g.state;
+    state.position[DOF - 1] += 1e-7;
+    let mut result = None;
+    let info = measure(|| result = Some(dynamics::project(&g.model, &mut state)));
+    report("dynamics::project", &info);
+    let before = result.expect("measured").expect("the grasp projects");
+    assert!(before > 0.0);
+    assert_eq!(info.count_total, 0);
+}
+
+#[test]
+fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
+    let g = grasp();
+    let mut y0 = Vector::zeros();
+    y0.fixed_rows_mut::<DOF>(0).copy_from(&g.state.position);
+    y0.fixed_rows_mut::<DOF>(DOF).copy_from(&g.state.velocity);
+    let tol = Tolerance {
+        relative: 1e-8,
+        absolute: Vector::repeat(1e-9),
+    };
+    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y);
+    let dy0 = f(0.0, &y0).expect("the grasp evaluates");
+    let mut result = None;
+    let info = measure(|| {
+        let step = dopri5_step(&mut f, 0.0, &y0, &dy0, 1e-3, &tol);
+        // The dense output is part of a step's use in the loop.
+        let mid = step.as_ref().ok().map(|s| s.interpolate(5e-4));
+        result = Some((step, mid));
+    });
+    report("integrate::dopri5_step (6 closed-loop evaluations)", &info);
+    let (step, mid) = result.expect("measured");
+    assert!(step.expect("the step succeeds").error.is_finite());
+    assert!(mid
+        .expect("the step succeeds")
+        .iter()
+        .all(|v| v.is_finite()));
+    assert_eq!(info.count_total, 0);
+}
+
+#[test]
+fn controller_update_does_not_allocate_in_any_mode() {
+    let g = grasp();
+    let m = [0, 1].map(|h| hand_measurement(&g.state, h));
+    let mut opened = g.hands[0];
+    opened.open(&m[0]);
+    let mut idle = g.hands[1];
+    idle.mode = HandMode::Idle;
+    let cases = [
+        ("giver grasping, estimator running", g.hands[0], m[0]),
+        ("receiver touching, constant grip", g.hands[1], m[1]),
+        ("giver opening", opened, m[0]),
+        ("idle", idle, m[1]),
+    ];
+    for (name, hand, m) in cases {
+        let mut out = None;
+        let info = measure(|| {
+            out = Some(hand.update(&m));
+            let _ = std::hint::black_box(hand.damping_power(&m));
+            let _ = std::hint::black_box(hand.next_kink(m.time));
+        });
+        report(&format!("GraspController::update ({name})"), &info);
+        assert!(out
+            .expect("measured")
+            .torques
+            .iter()
+            .all(|t| t.iter().all(|v| v.is_finite())));
+        assert_eq!(info.count_total, 0, "{name}");
+    }
+}
+
+fn without_records(mut sim: Simulation) -> Simulation {
+    sim.options.record_interval = None;
+    sim
+}
+
+fn one_hand() -> Simulation {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::None;
+    sc.timeline.end = 3.0;
+    without_records(sc.build().expect("the one-hand scenario builds"))
+}
+
+fn fig1() -> Simulation {
+    without_records(
+        Scenario::default()
+            .build()
+            .expect("the default scenario builds"),
+    )
+}
+
+/// Runs `sim` to `from` (unmeasured), then from `from` to `to` measured; the interval must hold
+/// no event. Returns the measured allocations and the accepted steps in the interval.
+fn measure_event_free_interval(
+    mut sim: Simulation,
+    from: f64,
+    to: f64,
+) -> (AllocationInfo, u64, Report) {
+    sim.options.end_time = from;
+    let first = sim.run(&mut NoObserver);
+    assert_eq!(first.termination, Termination::EndTime, "{first:?}");
+    sim.options.end_time = to;
+    let mut report = None;
+    let info = measure(|| report = Some(sim.run(&mut NoObserver)));
+    let report = report.expect("measured");
+    assert_eq!(report.termination, Termination::EndTime, "{report:?}");
+    assert_eq!(
+        report.events.len(),
+        first.events.len(),
+        "the interval [{from}, {to}] s must hold no event: {:?}",
+        &report.events[first.events.len()..]
+    );
+    (info, report.stats.steps - first.stats.steps, report)
+}
+
+#[test]
+fn accepted_steps_between_events_do_not_allocate() {
+    // The one-hand hold, and two stretches of the paper's Fig. 1: the giver alone before the
+    // receiver's contact at 5.5 s, and all four fingers in contact while the load moves
+    // (between the transfer start at 6.5 s and the giver's release at about 7.03 s).
+    let cases = [
+        ("one hand, [0.5, 3] s", one_hand(), 0.5, 3.0),
+        ("fig1, giver alone, [1, 5.4] s", fig1(), 1.0, 5.4),
+        ("fig1, four fingers, [6.6, 7.0] s", fig1(), 6.6, 7.0),
+        ("fig1, receiver alone, [7.2, 12] s", fig1(), 7.2, 12.0),
+    ];
+    for (name, sim, from, to) in cases {
+        let (info, steps, report) = measure_event_free_interval(sim, from, to);
+        println!(
+            "Simulation::run over {name}: {steps} accepted steps, {} allocations ({} bytes): \
+             {} per step beyond the Report's clone of the event log",
+            info.count_total,
+            info.bytes_total,
+            (info.count_total as f64 - 1.0) / steps as f64,
+        );
+        assert!(steps > 50, "{name}: {steps} steps");
+        // The one allocation is `Report::events`, cloned from the (non-empty) event log.
+        assert!(!report.events.is_empty());
+        assert_eq!(info.count_total, 1, "{name}");
+    }
+}
+
+#[test]
+fn whole_runs_allocate_only_for_their_event_log() {
+    for (name, mut sim) in [("one hand, 3 s", one_hand()), ("fig1, 12 s", fig1())] {
+        let mut report = None;
+        let info = measure(|| report = Some(sim.run(&mut NoObserver)));
+        let report = report.expect("measured");
+        let s = report.stats;
+        println!(
+            "Simulation::run ({name}): {:?}, {} steps, {} evaluations, {} events, {} allocations \
+             ({} bytes), {:.4} per step",
+            report.termination,
+            s.steps,
+            s.evaluations,
+            report.events.len(),
+            info.count_total,
+            info.bytes_total,
+            info.count_total as f64 / s.steps as f64,
+        );
+        assert_eq!(report.termination, Termination::EndTime);
+        // The event log grows by doubling (at most one allocation per event), and the Report
+        // clones it once.
+        assert!(
+            info.count_total <= report.events.len() as u64 + 1,
+            "{name}: {} allocations for {} events",
+            info.count_total,
+            report.events.len()
+        );
+    }
+}
+
+#[test]
+fn the_counter_counts() {
+    let info = measure(|| {
+        let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
+        assert_eq!(v.len(), 3);
+    });
+    assert_eq!(info.count_total, 1);
+}
