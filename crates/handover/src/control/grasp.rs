@@ -367,12 +367,16 @@ impl GraspController {
 
     /// The load term m at a measurement [kg].
     pub fn load_value(&self, t: f64, angles: &[Vector3<f64>; 2]) -> f64 {
+        self.load_at(t, || self.tip_height_sum(angles))
+    }
+
+    /// The load term at time `t`, with the tip height sum computed only if the estimator needs it.
+    fn load_at(&self, t: f64, height_sum: impl FnOnce() -> f64) -> f64 {
         match &self.load {
             LoadLaw::Constant(m) => *m,
             LoadLaw::Estimator { initial, reference } => {
                 initial
-                    - self.gravity / (2.0 * self.gains.estimator_gain)
-                        * (self.tip_height_sum(angles) - reference)
+                    - self.gravity / (2.0 * self.gains.estimator_gain) * (height_sum() - reference)
             }
             LoadLaw::Ramp {
                 start,
@@ -459,7 +463,7 @@ impl GraspController {
         let tangential_estimates = [0, 1].map(|k| {
             r / self.gains.tangential_gain * (kin[k].orientation - self.tangential_reference[k])
         });
-        let load = self.load_value(t, &m.angles);
+        let load = self.load_at(t, || tips[0].y + tips[1].y);
         let grip_force = self.grip_value(t, load);
         let mass_estimate = match self.load {
             LoadLaw::Estimator { .. } => Some(load),

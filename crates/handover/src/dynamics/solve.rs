@@ -18,7 +18,7 @@
 use super::contact::{contact_frame_with, ContactFrame, Row};
 use crate::model::{FingerDynamics, FingerKinematics, Model, FINGERS, OBJECT};
 use crate::state::{ContactMode, Coordinates, State};
-use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{Matrix2x3, Matrix3, SVector, Vector2, Vector3};
 
 /// Number of constraint slots: a normal and a tangential one per finger.
 pub const SLOTS: usize = 2 * FINGERS;
@@ -162,7 +162,9 @@ fn active_rows(
 /// The Schur complement S_kl = a_k M_s⁻¹ c_lᵀ (identity on inactive slots) and the columns
 /// M_s⁻¹ c_l split into finger and object parts.
 struct Schur {
-    matrix: SMatrix<f64, SLOTS, SLOTS>,
+    matrix: [[f64; SLOTS]; SLOTS],
+    active: [bool; SLOTS],
+    symmetric: bool,
     finger_cols: [Vector3<f64>; SLOTS],
     object_cols: [Vector3<f64>; SLOTS],
 }
@@ -175,96 +177,141 @@ fn schur(
 ) -> Schur {
     let mut finger_cols = [Vector3::zeros(); SLOTS];
     let mut object_cols = [Vector3::zeros(); SLOTS];
+    let mut active = [false; SLOTS];
+    let mut symmetric = true;
     for l in 0..SLOTS {
-        if let Some(c) = &cols[l] {
+        if let (Some(c), Some(r)) = (&cols[l], &rows[l]) {
             finger_cols[l] = minv[l / 2] * c.finger;
             object_cols[l] = minv_object.component_mul(&c.object);
+            active[l] = true;
+            symmetric &= c == r;
         }
     }
-    let mut matrix = SMatrix::<f64, SLOTS, SLOTS>::identity();
+    let mut matrix = [[0.0; SLOTS]; SLOTS];
     for k in 0..SLOTS {
-        let Some(a) = &rows[k] else { continue };
-        for l in 0..SLOTS {
-            if cols[l].is_none() {
+        let Some(a) = &rows[k] else {
+            matrix[k][k] = 1.0;
+            continue;
+        };
+        let first = if symmetric { k } else { 0 };
+        for l in first..SLOTS {
+            if !active[l] {
                 continue;
             }
-            let mut s = a.object.dot(&object_cols[l]);
+            let mut v = a.object.dot(&object_cols[l]);
             if k / 2 == l / 2 {
-                s += a.finger.dot(&finger_cols[l]);
+                v += a.finger.dot(&finger_cols[l]);
             }
-            matrix[(k, l)] = s;
+            matrix[k][l] = v;
+            if symmetric {
+                matrix[l][k] = v;
+            }
         }
     }
     Schur {
         matrix,
+        active,
+        symmetric,
         finger_cols,
         object_cols,
     }
 }
 
-/// Solves `S Λ = rhs` on the active slots (Λ = 0 on the others) by Gaussian elimination with
-/// partial pivoting on the compacted system, failing when a pivot vanishes relative to S.
+/// Solves `S Λ = rhs` (Λ = 0 on the inactive slots, where S is the identity and the right side
+/// is ignored), failing when a pivot vanishes relative to S's largest diagonal entry. A symmetric
+/// S (no sliding contact: every force column is its row, and S = a M_s⁻¹ aᵀ is positive definite
+/// for independent rows) is solved by Cholesky; otherwise by Gaussian elimination with partial
+/// pivoting.
 fn solve_schur(
-    s: &SMatrix<f64, SLOTS, SLOTS>,
+    schur: &Schur,
     rhs: &SVector<f64, SLOTS>,
-    active: &[bool; SLOTS],
     time: f64,
 ) -> Result<SVector<f64, SLOTS>, DynamicsError> {
-    let mut idx = [0usize; SLOTS];
-    let mut n = 0;
-    for k in 0..SLOTS {
-        if active[k] {
-            idx[n] = k;
-            n += 1;
-        }
-    }
-    let mut a = [[0.0f64; SLOTS]; SLOTS];
+    let mut a = schur.matrix;
     let mut b = [0.0f64; SLOTS];
     let mut scale = 0.0f64;
-    for r in 0..n {
-        for c in 0..n {
-            a[r][c] = s[(idx[r], idx[c])];
-            scale = scale.max(a[r][c].abs());
+    for k in 0..SLOTS {
+        if schur.active[k] {
+            b[k] = rhs[k];
+            scale = scale.max(a[k][k].abs());
         }
-        b[r] = rhs[idx[r]];
     }
     let singular = DynamicsError::SingularConstraintSystem { time };
-    for col in 0..n {
-        let mut p = col;
-        for r in col + 1..n {
-            if a[r][col].abs() > a[p][col].abs() {
-                p = r;
+    let tiny = 1e-13 * scale;
+    let mut x = [0.0f64; SLOTS];
+    if schur.symmetric {
+        // a ← L (lower triangle), S = L Lᵀ.
+        for j in 0..SLOTS {
+            let mut d = a[j][j];
+            for k in 0..j {
+                d -= a[j][k] * a[j][k];
+            }
+            if d.is_nan() || d <= tiny {
+                return Err(singular);
+            }
+            let l = d.sqrt();
+            a[j][j] = l;
+            let inv = 1.0 / l;
+            for i in j + 1..SLOTS {
+                let mut v = a[i][j];
+                for k in 0..j {
+                    v -= a[i][k] * a[j][k];
+                }
+                a[i][j] = v * inv;
             }
         }
-        if a[p][col].is_nan() || a[p][col].abs() <= 1e-13 * scale {
-            return Err(singular);
+        for i in 0..SLOTS {
+            let mut v = b[i];
+            for k in 0..i {
+                v -= a[i][k] * b[k];
+            }
+            b[i] = v / a[i][i];
         }
-        a.swap(col, p);
-        b.swap(col, p);
-        for r in col + 1..n {
-            let f = a[r][col] / a[col][col];
-            if f != 0.0 {
-                for c in col..n {
+        for i in (0..SLOTS).rev() {
+            let mut v = b[i];
+            for k in i + 1..SLOTS {
+                v -= a[k][i] * x[k];
+            }
+            x[i] = v / a[i][i];
+        }
+    } else {
+        for col in 0..SLOTS {
+            let mut p = col;
+            for r in col + 1..SLOTS {
+                if a[r][col].abs() > a[p][col].abs() {
+                    p = r;
+                }
+            }
+            if a[p][col].is_nan() || a[p][col].abs() <= tiny {
+                return Err(singular);
+            }
+            a.swap(col, p);
+            b.swap(col, p);
+            let inv = 1.0 / a[col][col];
+            for r in col + 1..SLOTS {
+                let f = a[r][col] * inv;
+                for c in col..SLOTS {
                     a[r][c] -= f * a[col][c];
                 }
                 b[r] -= f * b[col];
             }
         }
-    }
-    let mut x = [0.0f64; SLOTS];
-    for r in (0..n).rev() {
-        let mut v = b[r];
-        for c in r + 1..n {
-            v -= a[r][c] * x[c];
+        for r in (0..SLOTS).rev() {
+            let mut v = b[r];
+            for c in r + 1..SLOTS {
+                v -= a[r][c] * x[c];
+            }
+            x[r] = v / a[r][r];
         }
-        x[r] = v / a[r][r];
     }
     let mut sol = SVector::<f64, SLOTS>::zeros();
-    for r in 0..n {
-        if !x[r].is_finite() {
+    for k in 0..SLOTS {
+        if !x[k].is_finite() {
             return Err(singular);
         }
-        sol[idx[r]] = x[r];
+        if schur.active[k] {
+            sol[k] = x[k];
+        }
     }
     Ok(sol)
 }
@@ -340,7 +387,7 @@ pub fn evaluate_into(
         };
         rhs[k] = a.dot(&zi, &zo) + bias;
     }
-    let lambda = solve_schur(&schur.matrix, &rhs, &rows.map(|r| r.is_some()), time)?;
+    let lambda = solve_schur(&schur, &rhs, time)?;
     e.acceleration = z;
     apply_columns(&mut e.acceleration, &schur, &lambda, 1.0);
 
@@ -416,7 +463,7 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
             break;
         }
         let s = schur(&minv, &minv_object, &rows, &rows);
-        let lambda = solve_schur(&s.matrix, &residual, &rows.map(|r| r.is_some()), time)?;
+        let lambda = solve_schur(&s, &residual, time)?;
         apply_columns(&mut state.position, &s, &lambda, 1.0);
     }
     Ok(before.unwrap_or(0.0))
@@ -442,7 +489,7 @@ pub fn project_velocity(
         rhs[2 * i + 1] = contacts[i].slip_velocity;
     }
     let s = schur(&minv, &minv_object, &rows, &cols);
-    let impulse = solve_schur(&s.matrix, &rhs, &rows.map(|r| r.is_some()), time)?;
+    let impulse = solve_schur(&s, &rhs, time)?;
     apply_columns(&mut state.velocity, &s, &impulse, 1.0);
     let mut normal = [0.0; FINGERS];
     let mut tangential = [0.0; FINGERS];

@@ -229,10 +229,37 @@ impl Finger {
     }
 
     fn gravity_with(&self, u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
+        self.gravity_from_columns(&self.com_columns(u), gravity)
+    }
+
+    /// Columns k of the centre-of-mass Jacobians J_cj, `cols[j][k]` (zero for k > j).
+    fn com_columns(&self, u: &[Vector2<f64>; JOINTS]) -> [[Vector2<f64>; JOINTS]; JOINTS] {
+        let l = &self.links;
+        let p = [perp(u[0]), perp(u[1]), perp(u[2])];
+        let z = Vector2::zeros();
+        let c11 = l[1].com_offset * p[1];
+        let c22 = l[2].com_offset * p[2];
+        let c21 = c22 + l[1].length * p[1];
+        [
+            [l[0].com_offset * p[0], z, z],
+            [c11 + l[0].length * p[0], c11, z],
+            [c21 + l[0].length * p[0], c21, c22],
+        ]
+    }
+
+    /// g(q) = Σ_j m_j g J_cjᵀ [0 1]ᵀ from the centre-of-mass Jacobian columns.
+    fn gravity_from_columns(
+        &self,
+        cols: &[[Vector2<f64>; JOINTS]; JOINTS],
+        gravity: f64,
+    ) -> Vector3<f64> {
         let mut g = Vector3::zeros();
-        for j in 0..JOINTS {
-            let jc = self.com_jacobian(u, j);
-            g += self.links[j].mass * gravity * jc.row(1).transpose();
+        for k in 0..JOINTS {
+            let mut v = 0.0;
+            for j in k..JOINTS {
+                v += self.links[j].mass * cols[j][k].y;
+            }
+            g[k] = gravity * v;
         }
         g
     }
@@ -277,37 +304,35 @@ impl Finger {
         gravity: f64,
     ) -> FingerDynamics {
         let ad = absolute(qd);
+        let l = &self.links;
+        let cols = self.com_columns(u);
+        // Centripetal accelerations of the centres of mass, J̇_cj q̇.
+        let w = [ad[0] * ad[0], ad[1] * ad[1], ad[2] * ad[2]];
+        let j1 = -l[0].length * w[0] * u[0];
+        let j2 = j1 - l[1].length * w[1] * u[1];
+        let accel = [
+            -l[0].com_offset * w[0] * u[0],
+            j1 - l[1].com_offset * w[1] * u[1],
+            j2 - l[2].com_offset * w[2] * u[2],
+        ];
         let mut mass = Matrix3::zeros();
         let mut coriolis = Vector3::zeros();
-        let mut grav = Vector3::zeros();
-        // −Σ_{k<j} L_k α̇_k² u_k: centripetal acceleration of joint j.
-        let mut joint_accel = Vector2::zeros();
-        for j in 0..JOINTS {
-            let link = &self.links[j];
-            // Columns k ≤ j of the centre-of-mass Jacobian J_cj.
-            let mut cols = [Vector2::zeros(); JOINTS];
-            let mut acc = link.com_offset * perp(u[j]);
-            cols[j] = acc;
-            for k in (0..j).rev() {
-                acc += self.links[k].length * perp(u[k]);
-                cols[k] = acc;
-            }
-            // Centripetal acceleration of the link's centre of mass, J̇_cj q̇.
-            let com_accel = joint_accel - link.com_offset * ad[j] * ad[j] * u[j];
-            for k in 0..=j {
-                for l in k..=j {
-                    mass[(k, l)] += link.mass * cols[k].dot(&cols[l]) + link.inertia;
-                }
-                coriolis[k] += link.mass * cols[k].dot(&com_accel);
-                grav[k] += link.mass * gravity * cols[k].y;
-            }
-            joint_accel -= link.length * ad[j] * ad[j] * u[j];
-        }
         for k in 0..JOINTS {
-            for l in 0..k {
-                mass[(k, l)] = mass[(l, k)];
+            for m in k..JOINTS {
+                let mut v = 0.0;
+                for j in m..JOINTS {
+                    v += l[j].mass * cols[j][k].dot(&cols[j][m]) + l[j].inertia;
+                }
+                mass[(k, m)] = v;
+                mass[(m, k)] = v;
             }
+            let mut c = 0.0;
+            for j in k..JOINTS {
+                c += l[j].mass * cols[j][k].dot(&accel[j]);
+            }
+            coriolis[k] = c;
         }
+        let grav = self.gravity_from_columns(&cols, gravity);
         FingerDynamics {
             mass,
             coriolis,
