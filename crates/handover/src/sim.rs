@@ -241,6 +241,8 @@ pub struct Stats {
     pub events: u64,
     /// Largest position-level constraint violation found before each projection [m].
     pub max_constraint_violation: f64,
+    /// Largest |atan(λ_i / f_i)| of each touching contact at the ends of the accepted steps [rad].
+    pub max_force_angle: [f64; FINGERS],
 }
 
 /// What a run produced besides the observers' records.
@@ -702,6 +704,15 @@ impl Simulation {
                 g0 = g1;
             }
             self.arm_slips(&s1);
+            // (A step cut short at an event ends before `end_state`, which is not visited.)
+            for i in 0..FINGERS {
+                let f = s1.evaluation.normal_force[i];
+                if event_at.is_none() && end_state.modes[i].touching() && f > 0.0 {
+                    let angle = (s1.evaluation.tangential_force[i] / f).atan().abs();
+                    let m = &mut self.stats.max_force_angle[i];
+                    *m = m.max(angle);
+                }
+            }
             self.track_motion();
             if self.dropped() {
                 self.log(EventKind::Dropped, obs);
