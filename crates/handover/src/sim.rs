@@ -324,22 +324,42 @@ fn closed_loop(
     Ok(s)
 }
 
-/// Controllers, then the constrained dynamics, written into `s`.
+/// Kinematics, controllers, then the constrained dynamics, written into `s`. A controller whose
+/// finger models and gravity are the plant's gets the plant's kinematics of its fingers (the
+/// same function of the same measured angles and rates, so bit for bit what it would compute).
 fn closed_loop_into(
     model: &Model,
     hands: &[GraspController; 2],
     state: &State,
     s: &mut Snapshot,
 ) -> Result<(), DynamicsError> {
+    dynamics::kinematics_stage_into(model, &state.position, &state.velocity, &mut s.evaluation);
     let m = [measure(state, 0), measure(state, 1)];
-    s.control = [hands[0].update(&m[0]), hands[1].update(&m[1])];
+    for h in 0..2 {
+        let (a, b) = (2 * h, 2 * h + 1);
+        let hand = &hands[h];
+        s.control[h] = if hand.fingers == [model.fingers[a], model.fingers[b]]
+            && hand.gravity == model.gravity
+        {
+            let e = &s.evaluation;
+            hand.update_from(
+                &m[h],
+                &[
+                    (e.kinematics[a], e.finger_dynamics[a].gravity),
+                    (e.kinematics[b], e.finger_dynamics[b].gravity),
+                ],
+            )
+        } else {
+            hand.update(&m[h])
+        };
+    }
     s.torques = [
         s.control[0].torques[0],
         s.control[0].torques[1],
         s.control[1].torques[0],
         s.control[1].torques[1],
     ];
-    dynamics::evaluate_into(model, state, &s.torques, &mut s.evaluation)?;
+    dynamics::solve_into(model, state, &s.torques, &mut s.evaluation)?;
     s.damping_power = hands[0].damping_power(&m[0]) + hands[1].damping_power(&m[1]);
     Ok(())
 }

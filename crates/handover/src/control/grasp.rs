@@ -15,7 +15,7 @@
 //! update allocates nothing, and it depends on nothing of the simulator but the finger model, so
 //! a robot program can use it alone.
 
-use crate::model::Finger;
+use crate::model::{Finger, FingerKinematics};
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -452,10 +452,21 @@ impl GraspController {
 
     /// The control law at a measurement.
     pub fn update(&self, m: &HandMeasurement) -> ControlOutput {
-        let t = m.time;
         let both = [0, 1].map(|k| {
             self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
         });
+        self.update_from(m, &both)
+    }
+
+    /// The control law from the kinematics and gravity torques of the measured configuration,
+    /// computed with this hand's own finger models (the first thing [`update`](Self::update)
+    /// does): for callers that have them already.
+    pub fn update_from(
+        &self,
+        m: &HandMeasurement,
+        both: &[(FingerKinematics, Vector3<f64>); 2],
+    ) -> ControlOutput {
+        let t = m.time;
         let kin = both.map(|b| b.0);
         let tips = [kin[0].tip, kin[1].tip];
         let tip_velocities = [kin[0].tip_velocity, kin[1].tip_velocity];

@@ -6,7 +6,7 @@ pub mod solve;
 
 pub use contact::{contact_frame, ContactFrame, Row};
 pub use solve::{
-    constraint_violation, evaluate, evaluate_into, kinematics_stage, kinetic_energy,
-    potential_energy, project, project_position, project_velocity, DynamicsError, Evaluation,
-    SLOTS,
+    constraint_violation, evaluate, evaluate_into, kinematics_stage, kinematics_stage_into,
+    kinetic_energy, potential_energy, project, project_position, project_velocity, solve_into,
+    DynamicsError, Evaluation, SLOTS,
 };

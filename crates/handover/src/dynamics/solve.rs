@@ -98,7 +98,7 @@ pub fn kinematics_stage(
 }
 
 /// Writes the stage-1 and stage-2 quantities into `e`.
-fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e: &mut Evaluation) {
+pub fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e: &mut Evaluation) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
     let sc = pose.z.sin_cos();
@@ -354,8 +354,19 @@ pub fn evaluate_into(
     torques: &[Vector3<f64>; FINGERS],
     e: &mut Evaluation,
 ) -> Result<(), DynamicsError> {
-    let time = state.time;
     kinematics_stage_into(model, &state.position, &state.velocity, e);
+    solve_into(model, state, torques, e)
+}
+
+/// Stage 3 of [`evaluate_into`]: the constrained solve, from the kinematics and contacts already
+/// in `e` (written by [`kinematics_stage_into`] for this state).
+pub fn solve_into(
+    model: &Model,
+    state: &State,
+    torques: &[Vector3<f64>; FINGERS],
+    e: &mut Evaluation,
+) -> Result<(), DynamicsError> {
+    let time = state.time;
     let (minv, minv_object) = inverse_masses(model, state, &e.finger_dynamics)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
 
