@@ -1,17 +1,17 @@
-//! The `handover` command-line tool.
+//! The `handover` command-line tool: parses the command line, runs it, prints an error once and
+//! exits with its code (2 bad input, 3 a failed simulation, 1 a failed check or anything else).
 
-use handover::scenario::Scenario;
-use handover::sim::NoObserver;
+use clap::Parser;
+use handover_cli::cli::Cli;
+use std::process::ExitCode;
 
-fn main() -> anyhow::Result<()> {
-    let scenario = Scenario::default();
-    let mut sim = scenario
-        .build()
-        .map_err(|e| anyhow::anyhow!("invalid scenario: {e:?}"))?;
-    let report = sim.run(&mut NoObserver);
-    println!(
-        "{}: {:?} at t = {:.3} s",
-        scenario.name, report.termination, report.end_time
-    );
-    Ok(())
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match handover_cli::execute(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', "\nerror: "));
+            e.exit_code()
+        }
+    }
 }

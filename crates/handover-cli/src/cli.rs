@@ -1,0 +1,67 @@
+//! The command line (clap).
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Exact planar simulation and control of object hand-overs between two dual-fingered robot
+/// hands (Psomopoulou & Doulgeri, "Human-inspired object load transfer in hand-over tasks").
+#[derive(Debug, Parser)]
+#[command(name = "handover", version)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a scenario and write its summary, events, trajectory and plots.
+    Run(RunArgs),
+    /// Settle a scenario's stages and check the paper's equilibrium relations (9)-(23).
+    Check(ScenarioArgs),
+    /// List the embedded presets.
+    Presets,
+    /// Print a preset as TOML.
+    Show(ShowArgs),
+}
+
+/// Which scenario: a file, a preset, or (neither) the paper's Fig. 1; then overrides.
+#[derive(Debug, Args)]
+pub struct ScenarioArgs {
+    /// A scenario file (TOML). Without it and without --preset: the paper's Fig. 1 (`fig1`).
+    #[arg(value_name = "SCENARIO.toml")]
+    pub scenario: Option<PathBuf>,
+    /// An embedded preset (see `handover presets`).
+    #[arg(long, value_name = "NAME", conflicts_with = "scenario")]
+    pub preset: Option<String>,
+    /// Override a scenario key by its dotted path, e.g. `object.mass=0.1`,
+    /// `giver.strategy=giver-initiated`, `giver.placements[0].contact_height=-0.006`. VALUE is
+    /// read as a TOML value, or else as a string. Repeatable; applied in order.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// Arguments of `run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The scenario.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output directory [default: handover-out/<scenario name>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Skip the plots (PNG and SVG).
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// Arguments of `show`.
+#[derive(Debug, Args)]
+pub struct ShowArgs {
+    /// The preset's name.
+    pub name: String,
+    /// Print the complete scenario, every key with its value, instead of the preset's file.
+    #[arg(long)]
+    pub full: bool,
+}

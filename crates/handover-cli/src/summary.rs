@@ -1,0 +1,223 @@
+//! The result of a run: what `summary.json` holds and the one-screen summary prints.
+
+use crate::record::Row;
+use handover::analysis::{self, Outcome};
+use handover::control::{HandMeasurement, HandMode};
+use handover::model::FINGERS;
+use handover::scenario::Scenario;
+use handover::sim::{Event, EventKind, ModeReason, Report, Simulation, Termination};
+use handover::strategy::{GiverPhase, PhaseChange};
+use serde::Serialize;
+
+/// The final state's estimates and pose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Final {
+    /// The giver's mass estimate m̂ at the end, while it still grasps with its estimator running
+    /// (null once it has opened, or when its load term is not its estimate) [kg].
+    pub giver_mass_estimate: Option<f64>,
+    /// The receiver's mass estimate m̂ at the end, when its estimator runs [kg].
+    pub receiver_mass_estimate: Option<f64>,
+    /// Object pose [x_o m, y_o m, θ_o rad].
+    pub object_pose: [f64; 3],
+}
+
+/// Everything `summary.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub name: String,
+    /// `handed_over`, `giver_kept`, `dropped` or `unsettled` (analysis::outcome); null when the
+    /// run failed.
+    pub outcome: Option<Outcome>,
+    /// Why the run failed (present only then).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// How the run ended: `end_time`, `dropped` or `failed`.
+    pub termination: &'static str,
+    /// Time the run ended [s].
+    pub end_time: f64,
+    /// Time the giver opened its hand [s].
+    pub giver_release_time: Option<f64>,
+    /// Time t_b of the receiver's haptic cue [s].
+    pub receiver_cue_time: Option<f64>,
+    /// Time t_0 the receiver touched the object [s].
+    pub receiver_contact_time: Option<f64>,
+    /// Time t_start the giver began the transfer (entered `following` or `ramping`) [s].
+    pub transfer_start_time: Option<f64>,
+    /// The instant after which every speed stays below simulation.settle_speed (the start time
+    /// when the run was at rest throughout; null when it never settled or the run failed) [s].
+    pub settle_time: Option<f64>,
+    /// The final state.
+    #[serde(rename = "final")]
+    pub final_state: Final,
+    /// Largest |force angle| of each finger 1–4 over the recorded instants, null for a finger
+    /// that never touched [deg].
+    pub max_force_angle_deg: [Option<f64>; FINGERS],
+    /// Largest position-level constraint violation found before a projection [m].
+    pub max_constraint_violation: f64,
+    /// Accepted integration steps.
+    pub steps: u64,
+    /// Evaluations of the dynamics.
+    pub evaluations: u64,
+    /// Wall time of the simulation [s].
+    pub wall_time_s: f64,
+    /// The scenario as it was run (after overrides).
+    pub scenario: Scenario,
+}
+
+fn measurement(sim: &Simulation, hand: usize) -> HandMeasurement {
+    let s = &sim.state;
+    HandMeasurement {
+        time: s.time,
+        angles: [s.joint_angles(2 * hand), s.joint_angles(2 * hand + 1)],
+        rates: [s.joint_rates(2 * hand), s.joint_rates(2 * hand + 1)],
+    }
+}
+
+/// The time of the first event that `pick` accepts.
+pub fn first_event(events: &[Event], pick: impl Fn(&EventKind) -> bool) -> Option<f64> {
+    events.iter().find(|e| pick(&e.kind)).map(|e| e.time)
+}
+
+impl Summary {
+    /// The summary of a finished (or failed) run of `scenario`, started at `start_time`.
+    pub fn new(
+        scenario: &Scenario,
+        sim: &Simulation,
+        report: &Report,
+        rows: &[Row],
+        start_time: f64,
+        wall_time_s: f64,
+    ) -> Summary {
+        let outcome = analysis::outcome(sim, report);
+        let (termination, error) = match &report.termination {
+            Termination::EndTime => ("end_time", None),
+            Termination::Dropped => ("dropped", None),
+            Termination::Failed(e) => ("failed", Some(format!("the simulation failed: {e}"))),
+        };
+        let failed = error.is_some();
+        let estimate = |hand: usize| sim.hands[hand].mass_estimate(&measurement(sim, hand).angles);
+        let giver_grasping = matches!(sim.hands[0].mode, HandMode::Grasp);
+        let mut max_angle = [None::<f64>; FINGERS];
+        for row in rows {
+            for (i, a) in row.force_angle.iter().enumerate() {
+                if let Some(a) = a {
+                    let deg = a.abs().to_degrees();
+                    max_angle[i] = Some(max_angle[i].map_or(deg, |m| m.max(deg)));
+                }
+            }
+        }
+        let p = sim.state.object_position();
+        Summary {
+            name: scenario.name.clone(),
+            outcome,
+            error,
+            termination,
+            end_time: report.end_time,
+            giver_release_time: sim.giver.release_time,
+            receiver_cue_time: sim.receiver.and_then(|r| r.strategy.cue_time),
+            receiver_contact_time: first_event(&report.events, |k| {
+                matches!(
+                    k,
+                    EventKind::Contact {
+                        reason: ModeReason::Placed,
+                        ..
+                    }
+                )
+            }),
+            transfer_start_time: first_event(&report.events, |k| {
+                matches!(
+                    k,
+                    EventKind::Phase(PhaseChange::Giver(
+                        GiverPhase::Following | GiverPhase::Ramping
+                    ))
+                )
+            }),
+            settle_time: match report.last_motion {
+                _ if failed => None,
+                None => Some(start_time),
+                Some(t) if t < report.end_time => Some(t),
+                Some(_) => None,
+            },
+            final_state: Final {
+                giver_mass_estimate: if giver_grasping { estimate(0) } else { None },
+                receiver_mass_estimate: sim.receiver.and(estimate(1)),
+                object_pose: [p.x, p.y, sim.state.object_angle()],
+            },
+            max_force_angle_deg: max_angle,
+            max_constraint_violation: report.stats.max_constraint_violation,
+            steps: report.stats.steps,
+            evaluations: report.stats.evaluations,
+            wall_time_s,
+            scenario: scenario.clone(),
+        }
+    }
+
+    /// The one-screen summary printed at the end of a run.
+    pub fn screen(&self, outputs: &str) -> String {
+        let time = |t: Option<f64>| t.map_or_else(|| "—".to_owned(), |t| format!("{t:.4} s"));
+        let mass = |m: Option<f64>| m.map_or_else(|| "—".to_owned(), |m| format!("{m:.5} kg"));
+        let outcome = match (&self.outcome, &self.error) {
+            (Some(o), _) => o.name().to_owned(),
+            (None, Some(_)) => "failed (see the error below)".to_owned(),
+            (None, None) => "failed".to_owned(),
+        };
+        let angles = self
+            .max_force_angle_deg
+            .iter()
+            .enumerate()
+            .map(|(i, a)| match a {
+                Some(a) => format!("{}: {a:.2}°", i + 1),
+                None => format!("{}: —", i + 1),
+            })
+            .collect::<Vec<_>>()
+            .join("  ");
+        let [x, y, theta] = self.final_state.object_pose;
+        let lines = [
+            format!("{}: {outcome}", self.name),
+            format!(
+                "  receiver contact t_0    {}",
+                time(self.receiver_contact_time)
+            ),
+            format!(
+                "  transfer start t_start  {}",
+                time(self.transfer_start_time)
+            ),
+            format!(
+                "  giver release           {}",
+                time(self.giver_release_time)
+            ),
+            format!("  haptic cue t_b          {}", time(self.receiver_cue_time)),
+            format!(
+                "  settled                 {}",
+                time(self.settle_time).replace('—', "not settled")
+            ),
+            format!(
+                "  end                     {:.4} s ({})",
+                self.end_time, self.termination
+            ),
+            format!(
+                "  final mass estimates    giver {}, receiver {} (object {} kg)",
+                mass(self.final_state.giver_mass_estimate),
+                mass(self.final_state.receiver_mass_estimate),
+                self.scenario.object.mass
+            ),
+            format!(
+                "  final object pose       x {x:.5} m, y {y:.5} m, θ {:.3}°",
+                theta.to_degrees()
+            ),
+            format!("  max force angles        {angles}"),
+            format!(
+                "  constraint violation    {:.2e} m (largest before a projection)",
+                self.max_constraint_violation
+            ),
+            format!(
+                "  steps, evaluations      {}, {}",
+                self.steps, self.evaluations
+            ),
+            format!("  wall time               {:.3} s", self.wall_time_s),
+            format!("  outputs                 {outputs}"),
+        ];
+        lines.join("\n")
+    }
+}
