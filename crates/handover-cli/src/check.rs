@@ -19,11 +19,20 @@ pub fn report(name: &str, stages: &[CheckStage]) -> (String, usize) {
         "equilibrium check of {name}: residual = |left - right| / largest term, tolerance {TOLERANCE:e}"
     );
     for stage in stages {
+        let state = if stage.settled {
+            "settled at"
+        } else {
+            "not settled by its time limit; state at"
+        };
         let _ = writeln!(
             out,
-            "\n{} (settled at t = {:.3} s, largest speed {:.1e})",
+            "\n{} ({state} t = {:.3} s, largest speed {:.1e})",
             stage.name, stage.time, stage.speed
         );
+        if let Some(note) = &stage.note {
+            let _ = writeln!(out, "  {note}");
+            continue;
+        }
         let _ = writeln!(
             out,
             "  {:<10} {:>17} {:>17} {:>9}  {:<4}  meaning",
@@ -98,6 +107,8 @@ mod tests {
             name: "giver alone".into(),
             time: 3.0,
             speed: 1e-12,
+            settled: true,
+            note: None,
             relations: vec![relation(1e-12), relation(2e-6)],
         };
         let (text, failures) = report("test", &[stage]);

@@ -49,12 +49,7 @@ impl Relation {
 }
 
 fn measurement(state: &State, hand: usize) -> HandMeasurement {
-    let (a, b) = (2 * hand, 2 * hand + 1);
-    HandMeasurement {
-        time: state.time,
-        angles: [state.joint_angles(a), state.joint_angles(b)],
-        rates: [state.joint_rates(a), state.joint_rates(b)],
-    }
+    state.hand_measurement(hand)
 }
 
 /// Evaluates the closed loop (both controllers, then the dynamics) at `state`.
@@ -423,6 +418,11 @@ pub struct CheckStage {
     pub time: f64,
     /// Largest joint or object speed there [rad/s, m/s].
     pub speed: f64,
+    /// Whether the speeds fell below the check's threshold (otherwise the state is the one at
+    /// its time limit, and the residuals include the remaining motion).
+    pub settled: bool,
+    /// Why the stage's relations were not evaluated, if they were not.
+    pub note: Option<String>,
     /// The relations.
     pub relations: Vec<Relation>,
 }
@@ -458,8 +458,13 @@ pub fn max_speed(state: &State) -> f64 {
 }
 
 /// Runs `sim` on from its current time in one-second pieces until every speed is below
-/// `speed` (or `limit` seconds have passed).
-pub fn settle(sim: &mut Simulation, speed: f64, limit: f64, stage: &str) -> Result<(), CheckError> {
+/// `speed` (or `limit` seconds have passed); returns whether it got below.
+pub fn settle(
+    sim: &mut Simulation,
+    speed: f64,
+    limit: f64,
+    stage: &str,
+) -> Result<bool, CheckError> {
     let start = sim.state.time;
     sim.options.record_interval = None;
     loop {
@@ -470,8 +475,11 @@ pub fn settle(sim: &mut Simulation, speed: f64, limit: f64, stage: &str) -> Resu
                 error,
             });
         }
-        if max_speed(&sim.state) < speed || sim.state.time >= start + limit {
-            return Ok(());
+        if max_speed(&sim.state) < speed {
+            return Ok(true);
+        }
+        if sim.state.time >= start + limit {
+            return Ok(false);
         }
         sim.options.end_time = sim.state.time + 1.0;
     }
@@ -486,11 +494,22 @@ pub fn equilibrium_check(
 ) -> Result<Vec<CheckStage>, CheckError> {
     const SPEED: f64 = 1e-11;
     const LIMIT: f64 = 300.0;
+    // Speeds of 1e-11 are below the default tolerances: settle with tighter ones, and a step
+    // limit well inside the explicit integrator's stability bound for free fingers.
+    let mut scenario = scenario.clone();
+    let s = &mut scenario.simulation;
+    s.relative_tolerance = s.relative_tolerance.min(1e-10);
+    s.position_tolerance = s.position_tolerance.min(1e-12);
+    s.velocity_tolerance = s.velocity_tolerance.min(1e-11);
+    s.max_step = s.max_step.min(5e-3);
+    let scenario = &scenario;
     let mut stages = Vec::new();
-    let stage = |name: &str, sim: &Simulation, relations| CheckStage {
+    let stage = |name: &str, sim: &Simulation, settled, relations| CheckStage {
         name: name.into(),
         time: sim.state.time,
         speed: max_speed(&sim.state),
+        settled,
+        note: None,
         relations,
     };
     let failed = |stage: &str| {
@@ -505,10 +524,10 @@ pub fn equilibrium_check(
     alone.receiver.behaviour = crate::scenario::BehaviourSpec::None;
     alone.timeline.end = 1.0;
     let mut sim = alone.build().map_err(CheckError::Invalid)?;
-    settle(&mut sim, SPEED, LIMIT, "giver alone")?;
+    let settled = settle(&mut sim, SPEED, LIMIT, "giver alone")?;
     let rel =
         one_hand_relations(&sim.model, &sim.state, &sim.hands, 0).map_err(failed("giver alone"))?;
-    stages.push(stage("giver alone", &sim, rel));
+    stages.push(stage("giver alone", &sim, settled, rel));
     if !scenario.has_receiver() {
         return Ok(stages);
     }
@@ -517,10 +536,23 @@ pub fn equilibrium_check(
     both.timeline.transfer_start = f64::MAX;
     both.timeline.end = scenario.timeline.receiver_contact + 1.0;
     let mut sim = both.build().map_err(CheckError::Invalid)?;
-    settle(&mut sim, SPEED, LIMIT, "both hands")?;
-    let rel =
-        two_hand_relations(&sim.model, &sim.state, &sim.hands).map_err(failed("both hands"))?;
-    stages.push(stage("both hands", &sim, rel));
+    let settled = settle(&mut sim, SPEED, LIMIT, "both hands")?;
+    let receiver_load = sim.hands[1].load_value(
+        sim.state.time,
+        &[sim.state.joint_angles(2), sim.state.joint_angles(3)],
+    );
+    if receiver_load == 0.0 {
+        let rel =
+            two_hand_relations(&sim.model, &sim.state, &sim.hands).map_err(failed("both hands"))?;
+        stages.push(stage("both hands", &sim, settled, rel));
+    } else {
+        let mut s = stage("both hands", &sim, settled, Vec::new());
+        s.note = Some(format!(
+            "not evaluated: (16)-(23) hold for a receiver without a load term (f_init, no \
+             estimate); this receiver's load term is {receiver_load:.6} kg"
+        ));
+        stages.push(s);
+    }
     // The receiver alone after a successful hand-over.
     let mut sim = scenario.build().map_err(CheckError::Invalid)?;
     sim.options.record_interval = None;
@@ -533,10 +565,10 @@ pub fn equilibrium_check(
     }
     if outcome(&sim, &report) == Some(Outcome::HandedOver) {
         sim.options.end_time = sim.state.time + 1.0;
-        settle(&mut sim, SPEED, LIMIT, "receiver alone")?;
+        let settled = settle(&mut sim, SPEED, LIMIT, "receiver alone")?;
         let rel = one_hand_relations(&sim.model, &sim.state, &sim.hands, 1)
             .map_err(failed("receiver alone"))?;
-        stages.push(stage("receiver alone", &sim, rel));
+        stages.push(stage("receiver alone", &sim, settled, rel));
     }
     Ok(stages)
 }

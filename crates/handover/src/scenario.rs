@@ -1,5 +1,6 @@
-//! Scenarios: the serde schema of a scenario file, its validation with user-facing errors, the
-//! embedded presets, and the compilation of a scenario into a [`Simulation`].
+//! Scenarios: the serde schema of a scenario file, its validation with user-facing errors, and
+//! the compilation of a scenario into a [`Simulation`] (the presets are the CLI's, files under
+//! `scenarios/`).
 //!
 //! Every key has a default (the paper's value, MODEL.md §8), so a scenario file names only what
 //! it changes. Parsing is from strings: the library does no I/O.
@@ -391,11 +392,20 @@ pub struct InvalidValue {
     pub expected: String,
 }
 
+/// A value as a message shows it: plainly at ordinary magnitudes, in exponent form otherwise.
+fn show(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 fn check(errors: &mut Vec<InvalidValue>, key: &str, value: f64, ok: bool, expected: &str) {
     if !ok || !value.is_finite() {
         errors.push(InvalidValue {
             key: key.into(),
-            value: format!("{value}"),
+            value: show(value),
             expected: expected.into(),
         });
     }

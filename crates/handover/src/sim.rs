@@ -140,6 +140,12 @@ pub enum EventKind {
         /// Tangential impulse [N·s].
         tangential_impulse: f64,
     },
+    /// A separated fingertip overlaps the object away from the face it touches (an end or a
+    /// corner, where contact is not modelled): reported, not resolved.
+    Overlap {
+        /// Finger index.
+        finger: usize,
+    },
     /// The object left the hands.
     Dropped,
 }
@@ -243,6 +249,9 @@ pub struct Stats {
     pub max_constraint_violation: f64,
     /// Largest |atan(λ_i / f_i)| of each touching contact at the ends of the accepted steps [rad].
     pub max_force_angle: [f64; FINGERS],
+    /// Deepest overlap of a separated fingertip with the object away from its face (an end or
+    /// a corner, not modelled as contacts), at the ends of the accepted steps [m].
+    pub max_unmodelled_overlap: f64,
 }
 
 /// What a run produced besides the observers' records.
@@ -291,6 +300,10 @@ pub struct Simulation {
     events: Vec<Event>,
     last_motion: Option<f64>,
     started: bool,
+    /// Events already given their forces and passed to the observer.
+    published: usize,
+    /// Per finger: whether its current overlap with the object (off its face) was reported.
+    overlap_reported: [bool; FINGERS],
     /// Per contact: whether a sliding contact has slipped measurably since it began to slide
     /// (only then does its slip velocity's zero crossing mean that slip stopped).
     slip_armed: [bool; FINGERS],
@@ -306,12 +319,7 @@ struct Snapshot {
 }
 
 fn measure(state: &State, hand: usize) -> HandMeasurement {
-    let (a, b) = (2 * hand, 2 * hand + 1);
-    HandMeasurement {
-        time: state.time,
-        angles: [state.joint_angles(a), state.joint_angles(b)],
-        rates: [state.joint_rates(a), state.joint_rates(b)],
-    }
+    state.hand_measurement(hand)
 }
 
 fn closed_loop(
@@ -432,6 +440,25 @@ fn drift(state: &State, e: &Evaluation) -> (f64, f64) {
     (p, v)
 }
 
+/// Distance from finger `i`'s tip surface to the object's rectangular outline: positive apart,
+/// negative overlapping; in front of the face (|Y| ≤ h_o/2, tip outside) it is the gap g_i [m].
+pub fn clearance(model: &Model, i: usize, c: &dynamics::ContactFrame) -> f64 {
+    let r = model.fingers[i].tip_radius;
+    let half_width = 0.5 * model.object.width;
+    let half_height = 0.5 * model.object.height;
+    // Tip centre in the object frame: the contact point minus r along the inward normal.
+    let x = c.point_in_object.x - r * crate::model::face_of(i).normal_in_object().x;
+    let y = c.point_in_object.y;
+    let dx = x.abs() - half_width;
+    let dy = y.abs() - half_height;
+    let distance = if dx > 0.0 || dy > 0.0 {
+        dx.max(0.0).hypot(dy.max(0.0))
+    } else {
+        dx.max(dy)
+    };
+    distance - r
+}
+
 /// Number of guard slots: five per contact and one per strategy.
 const GUARDS: usize = 5 * FINGERS + 2;
 const INACTIVE: f64 = f64::INFINITY;
@@ -439,6 +466,9 @@ const INACTIVE: f64 = f64::INFINITY;
 const SLIP_SLACK: f64 = 1e-10;
 /// Slip acceleration against its direction that makes a fresh slip inconsistent [m/s²].
 const SLIP_ACCEL_SLACK: f64 = 1e-9;
+/// A separated fingertip deeper than this behind its face's plane is inside the object's
+/// outline (it came back over the face from beyond its end) and cannot strike the face [m].
+const INSIDE: f64 = 1e-6;
 /// Penetration a separated contact may reach before its impact event fires [m].
 const GAP_SLACK: f64 = 1e-12;
 
@@ -474,9 +504,12 @@ fn guards(
             }
             // A separated fingertip can strike its face only where the face is: beyond the
             // face's ends (|Y| > h_o / 2) it passes the object (corners are not modelled).
+            // The tip's clearance from the object's outline (equal to the gap in front of the
+            // face): a crossing in front of the face is an impact; anywhere else (an end or a
+            // corner, which are not modelled as contacts) it is reported as an overlap.
             ContactMode::Separated => {
-                if !state.locked[i] && c.point_in_object.y.abs() <= half_height {
-                    g[5 * i + 4] = c.gap + GAP_SLACK;
+                if !state.locked[i] {
+                    g[5 * i + 4] = clearance(model, i, c) + GAP_SLACK;
                 }
             }
         }
@@ -512,6 +545,8 @@ impl Simulation {
             events: Vec::new(),
             last_motion: None,
             started: false,
+            published: 0,
+            overlap_reported: [false; FINGERS],
             slip_armed: [false; FINGERS],
         }
     }
@@ -536,21 +571,32 @@ impl Simulation {
         Ok(closed_loop(&self.model, &self.hands, &self.state)?)
     }
 
-    fn log(&mut self, kind: EventKind, obs: &mut dyn Observer) {
-        let (normal_force, tangential_force) =
-            match closed_loop(&self.model, &self.hands, &self.state) {
-                Ok(s) => (s.evaluation.normal_force, s.evaluation.tangential_force),
-                Err(_) => ([f64::NAN; FINGERS], [f64::NAN; FINGERS]),
-            };
-        let e = Event {
+    /// Logs an event now; its forces are filled in, and observers told, by [`Self::publish`]
+    /// once every mode change of the instant has been resolved.
+    fn log(&mut self, kind: EventKind) {
+        self.stats.events += 1;
+        self.events.push(Event {
             time: self.state.time,
             kind,
-            normal_force: normal_force.map(|f| if f.is_finite() { f } else { 0.0 }),
-            tangential_force: tangential_force.map(|f| if f.is_finite() { f } else { 0.0 }),
-        };
-        self.stats.events += 1;
-        obs.event(&e);
-        self.events.push(e);
+            normal_force: [0.0; FINGERS],
+            tangential_force: [0.0; FINGERS],
+        });
+    }
+
+    /// Gives the events logged since the last call the contact forces of the current state
+    /// (right after the instant's events) and passes them to the observer.
+    fn publish(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
+        if self.published == self.events.len() {
+            return Ok(());
+        }
+        let s = closed_loop(&self.model, &self.hands, &self.state)?;
+        for e in &mut self.events[self.published..] {
+            e.normal_force = s.evaluation.normal_force;
+            e.tangential_force = s.evaluation.tangential_force;
+            obs.event(e);
+        }
+        self.published = self.events.len();
+        Ok(())
     }
 
     fn tolerance(&self) -> Tolerance<N> {
@@ -594,7 +640,17 @@ impl Simulation {
     pub fn run(&mut self, obs: &mut dyn Observer) -> Report {
         let termination = match self.run_inner(obs) {
             Ok(t) => t,
-            Err(e) => Termination::Failed(e),
+            Err(e) => {
+                // What was logged before the failure still reaches the observer (with the forces
+                // of the last state, if they can be computed).
+                if self.publish(obs).is_err() {
+                    for e in &self.events[self.published..] {
+                        obs.event(e);
+                    }
+                    self.published = self.events.len();
+                }
+                Termination::Failed(e)
+            }
         };
         Report {
             termination,
@@ -608,17 +664,20 @@ impl Simulation {
     fn start(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
         let m = measure(&self.state, 0);
         self.giver.start(&mut self.hands[0], &m);
-        self.log(
-            EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)),
-            obs,
-        );
-        self.resolve(obs)?;
+        self.log(EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)));
+        self.resolve()?;
+        self.publish(obs)?;
         self.started = true;
         Ok(())
     }
 
     fn run_inner(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
-        if !self.started {
+        if self.started {
+            // Set points may have been changed between segments (a hand opened, say): make the
+            // contact modes consistent with them before stepping on.
+            self.resolve()?;
+            self.publish(obs)?;
+        } else {
             self.start(obs)?;
         }
         let tol = self.tolerance();
@@ -702,12 +761,13 @@ impl Simulation {
             }
             let mut changed = false;
             if crossing {
-                changed |= self.resolve(obs)?;
+                changed |= self.resolve()?;
             }
             if applied_time_event {
-                changed |= self.apply_time_events(obs)?;
-                changed |= self.resolve(obs)?;
+                changed |= self.apply_time_events()?;
+                changed |= self.resolve()?;
             }
+            self.publish(obs)?;
             if changed {
                 // The vector field changed: restart the stepper from the new state.
                 h = h.min(1e-4);
@@ -724,6 +784,17 @@ impl Simulation {
                 g0 = g1;
             }
             self.arm_slips(&s1);
+            for i in 0..FINGERS {
+                if !end_state.locked[i] && !end_state.modes[i].touching() {
+                    let clear = clearance(&self.model, i, &s1.evaluation.contacts[i]);
+                    if clear < -GAP_SLACK {
+                        self.stats.max_unmodelled_overlap =
+                            self.stats.max_unmodelled_overlap.max(-clear);
+                    } else if event_at.is_none() {
+                        self.overlap_reported[i] = false;
+                    }
+                }
+            }
             // (A step cut short at an event ends before `end_state`, which is not visited.)
             for i in 0..FINGERS {
                 let f = s1.evaluation.normal_force[i];
@@ -735,7 +806,8 @@ impl Simulation {
             }
             self.track_motion();
             if self.dropped() {
-                self.log(EventKind::Dropped, obs);
+                self.log(EventKind::Dropped);
+                self.publish(obs)?;
                 self.record_until(None, self.state.time, &mut next_record, obs)?;
                 return Ok(Termination::Dropped);
             }
@@ -898,27 +970,27 @@ impl Simulation {
         Ok(())
     }
 
-    fn apply_time_events(&mut self, obs: &mut dyn Observer) -> Result<bool, SimError> {
+    fn apply_time_events(&mut self) -> Result<bool, SimError> {
         let t = self.state.time;
         let mut changed = false;
         // The receiver's contact at t_0.
         if let Some(r) = self.receiver {
             if r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12 {
-                self.place_receiver(&r.placements, obs)?;
+                self.place_receiver(&r.placements)?;
                 changed = true;
             }
         }
         let out0 = self.snapshot()?.control[0];
         let m0 = measure(&self.state, 0);
         if let Some(p) = self.giver.on_time(&mut self.hands[0], &m0, &out0) {
-            self.log(EventKind::Phase(p), obs);
+            self.log(EventKind::Phase(p));
             changed = true;
         }
         if let Some(mut r) = self.receiver {
             let m1 = measure(&self.state, 1);
             if let Some(p) = r.strategy.on_time(&mut self.hands[1], &m1) {
                 self.receiver = Some(r);
-                self.log(EventKind::Phase(p), obs);
+                self.log(EventKind::Phase(p));
                 changed = true;
             }
         }
@@ -928,11 +1000,7 @@ impl Simulation {
 
     /// Places the receiver's fingers on the object as it is now, at rest, in rolling contact, and
     /// resolves the (inelastic) impact with the moving object.
-    fn place_receiver(
-        &mut self,
-        placements: &[Placement; 2],
-        obs: &mut dyn Observer,
-    ) -> Result<(), SimError> {
+    fn place_receiver(&mut self, placements: &[Placement; 2]) -> Result<(), SimError> {
         let pose = self.state.position.fixed_rows::<3>(OBJECT).into_owned();
         for (k, p) in placements.iter().enumerate() {
             let i = 2 + k;
@@ -953,29 +1021,23 @@ impl Simulation {
         let (normal_impulse, tangential_impulse) =
             dynamics::project_velocity(&self.model, &mut self.state)?;
         for i in 2..4 {
-            self.log(
-                EventKind::Contact {
-                    finger: i,
-                    from: ContactMode::Separated,
-                    to: ContactMode::Rolling,
-                    reason: ModeReason::Placed,
-                },
-                obs,
-            );
-            self.log(
-                EventKind::Impact {
-                    finger: i,
-                    normal_impulse: normal_impulse[i],
-                    tangential_impulse: tangential_impulse[i],
-                },
-                obs,
-            );
+            self.log(EventKind::Contact {
+                finger: i,
+                from: ContactMode::Separated,
+                to: ContactMode::Rolling,
+                reason: ModeReason::Placed,
+            });
+            self.log(EventKind::Impact {
+                finger: i,
+                normal_impulse: normal_impulse[i],
+                tangential_impulse: tangential_impulse[i],
+            });
         }
         if let Some(mut r) = self.receiver {
             let m = measure(&self.state, 1);
             let p = r.strategy.touch(&mut self.hands[1], &m);
             self.receiver = Some(r);
-            self.log(EventKind::Phase(p), obs);
+            self.log(EventKind::Phase(p));
         }
         Ok(())
     }
@@ -984,14 +1046,14 @@ impl Simulation {
     /// no tension, no cone violation, slip in the direction of its acceleration, no contact off
     /// its face, impacts for separated contacts that penetrate while approaching. Returns
     /// whether anything changed.
-    fn resolve(&mut self, obs: &mut dyn Observer) -> Result<bool, SimError> {
+    fn resolve(&mut self) -> Result<bool, SimError> {
         let mut changed = false;
         // Strategy guards.
         let s = self.snapshot()?;
         if self.giver.guard(&s.control[0]).is_some_and(|g| g < 0.0) {
             let m = measure(&self.state, 0);
             if let Some(p) = self.giver.on_guard(&mut self.hands[0], &m) {
-                self.log(EventKind::Phase(p), obs);
+                self.log(EventKind::Phase(p));
                 changed = true;
             }
         }
@@ -1000,20 +1062,23 @@ impl Simulation {
                 let m = measure(&self.state, 1);
                 if let Some(p) = r.strategy.on_guard(&mut self.hands[1], &m, &s.control[1]) {
                     self.receiver = Some(r);
-                    self.log(EventKind::Phase(p), obs);
+                    self.log(EventKind::Phase(p));
                     changed = true;
                 }
             }
         }
         for _ in 0..32 {
             match self.mode_violation()? {
-                None => return Ok(changed),
+                None => {
+                    self.report_overlaps();
+                    return Ok(changed);
+                }
                 Some((i, _, ModeReason::Impact)) => {
-                    self.impact(i, obs)?;
+                    self.impact(i)?;
                     changed = true;
                 }
                 Some((i, to, reason)) => {
-                    self.switch(i, to, reason, obs);
+                    self.switch(i, to, reason);
                     if to == ContactMode::Rolling {
                         dynamics::project(&self.model, &mut self.state)?;
                     } else {
@@ -1024,12 +1089,12 @@ impl Simulation {
             }
         }
         // The one-at-a-time repair cycles: search the combinations.
-        self.search_modes(obs)?;
+        self.search_modes()?;
         Ok(true)
     }
 
     /// Sets contact `i` to mode `to` and logs it.
-    fn switch(&mut self, i: usize, to: ContactMode, reason: ModeReason, obs: &mut dyn Observer) {
+    fn switch(&mut self, i: usize, to: ContactMode, reason: ModeReason) {
         let from = self.state.modes[i];
         self.state.modes[i] = to;
         self.slip_armed[i] = false;
@@ -1038,26 +1103,23 @@ impl Simulation {
                 dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
             self.state.rolling_reference[i] = c[i].rolling_coordinate;
         }
-        self.log(
-            EventKind::Contact {
-                finger: i,
-                from,
-                to,
-                reason,
-            },
-            obs,
-        );
+        self.log(EventKind::Contact {
+            finger: i,
+            from,
+            to,
+            reason,
+        });
     }
 
     /// An inelastic impact of the separated fingertip `i` on its face: the contact becomes
     /// rolling and impulses bring every active contact's relative velocity to zero; under
     /// Coulomb friction an impulse outside the cone makes it a sliding impact (normal impulse
     /// P with μ P against the slip) instead.
-    fn impact(&mut self, i: usize, obs: &mut dyn Observer) -> Result<(), SimError> {
+    fn impact(&mut self, i: usize) -> Result<(), SimError> {
         let (_, _, c) =
             dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
         let slip = c[i].slip_velocity;
-        self.switch(i, ContactMode::Rolling, ModeReason::Impact, obs);
+        self.switch(i, ContactMode::Rolling, ModeReason::Impact);
         dynamics::project_position(&self.model, &mut self.state)?;
         let before = self.state;
         let (mut normal, mut tangential) =
@@ -1065,23 +1127,22 @@ impl Simulation {
         if tangential[i].abs() > self.model.friction.mu() * normal[i] && normal[i] > 0.0 {
             let dir = SlipDirection::of(slip);
             self.state = before;
-            self.switch(i, ContactMode::Sliding(dir), ModeReason::Impact, obs);
+            self.switch(i, ContactMode::Sliding(dir), ModeReason::Impact);
             (normal, tangential) = dynamics::project_velocity(&self.model, &mut self.state)?;
+            // The slip is under way: its stop is a zero crossing of the slip velocity.
+            self.slip_armed[i] = dir.sign() * slip > SLIP_SLACK;
         }
-        self.log(
-            EventKind::Impact {
-                finger: i,
-                normal_impulse: normal[i],
-                tangential_impulse: tangential[i],
-            },
-            obs,
-        );
+        self.log(EventKind::Impact {
+            finger: i,
+            normal_impulse: normal[i],
+            tangential_impulse: tangential[i],
+        });
         Ok(())
     }
 
     /// Searches the combinations of modes of the contacts that touch or are at zero gap, fewest
     /// changes first, for one that is consistent; applies and logs it.
-    fn search_modes(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
+    fn search_modes(&mut self) -> Result<(), SimError> {
         let coulomb = matches!(self.model.friction, Friction::Coulomb { .. });
         let half_height = 0.5 * self.model.object.height;
         let original = self.state;
@@ -1139,7 +1200,7 @@ impl Simulation {
                     self.state = original;
                     for i in 0..FINGERS {
                         if chosen.modes[i] != original.modes[i] {
-                            self.switch(i, chosen.modes[i], ModeReason::Search, obs);
+                            self.switch(i, chosen.modes[i], ModeReason::Search);
                         }
                     }
                     self.state = chosen;
@@ -1245,7 +1306,9 @@ impl Simulation {
                     // into sliding the other way if the cone fails.
                     let stopped = self.slip_armed[i] && v < 0.0;
                     let wrong_way = !self.slip_armed[i]
-                        && (v < -SLIP_SLACK || dir.sign() * slip_accel < -SLIP_ACCEL_SLACK);
+                        && (v < -SLIP_SLACK
+                            || (v.abs() <= SLIP_SLACK
+                                && dir.sign() * slip_accel < -SLIP_ACCEL_SLACK));
                     if stopped || wrong_way {
                         return Ok(Some((i, ContactMode::Rolling, ModeReason::SlipStopped)));
                     }
@@ -1253,6 +1316,7 @@ impl Simulation {
                 ContactMode::Separated
                     if !self.state.locked[i]
                         && c.gap < -GAP_SLACK
+                        && c.gap >= -INSIDE
                         && c.approach_velocity > 0.0
                         && c.point_in_object.y.abs() <= half_height =>
                 {
@@ -1262,6 +1326,29 @@ impl Simulation {
             }
         }
         Ok(None)
+    }
+
+    /// Logs, once per episode, each separated fingertip that overlaps the object off its face,
+    /// and keeps the deepest overlap.
+    fn report_overlaps(&mut self) {
+        let (_, _, c) =
+            dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
+        for i in 0..FINGERS {
+            if self.state.locked[i] || self.state.modes[i].touching() {
+                self.overlap_reported[i] = false;
+                continue;
+            }
+            let clear = clearance(&self.model, i, &c[i]);
+            if clear < -GAP_SLACK {
+                self.stats.max_unmodelled_overlap = self.stats.max_unmodelled_overlap.max(-clear);
+                if !self.overlap_reported[i] {
+                    self.overlap_reported[i] = true;
+                    self.log(EventKind::Overlap { finger: i });
+                }
+            } else {
+                self.overlap_reported[i] = false;
+            }
+        }
     }
 
     /// Arms the slip-stop guard of sliding contacts that have slipped measurably.

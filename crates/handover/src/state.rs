@@ -116,6 +116,16 @@ impl State {
         self.velocity.fixed_rows_mut::<3>(3 * i).copy_from(qd);
     }
 
+    /// What hand `hand` (0 giver, 1 receiver) measures: its joint angles and rates, and time.
+    pub fn hand_measurement(&self, hand: usize) -> crate::control::HandMeasurement {
+        let (a, b) = (2 * hand, 2 * hand + 1);
+        crate::control::HandMeasurement {
+            time: self.time,
+            angles: [self.joint_angles(a), self.joint_angles(b)],
+            rates: [self.joint_rates(a), self.joint_rates(b)],
+        }
+    }
+
     /// Object centre of mass p_o [m].
     pub fn object_position(&self) -> Vector2<f64> {
         Vector2::new(self.position[OBJECT], self.position[OBJECT + 1])

@@ -170,6 +170,7 @@ fn estimator_starts_holds_and_is_replaced() {
         angles: [sim.state.joint_angles(0), sim.state.joint_angles(1)],
         rates: [sim.state.joint_rates(0), sim.state.joint_rates(1)],
     };
+    hand.take_hold(&m);
     hand.start_estimator(&m, 0.05);
     assert!((hand.mass_estimate(&m.angles).expect("running") - 0.05).abs() < 1e-15);
     // Both tips 1 mm lower: the estimate rises by g / (2 γ_M) · 2 mm.

@@ -25,12 +25,13 @@ pub const EVENTS_HEADER: [&str; 3 + 2 * FINGERS] = [
 /// The event file.
 pub struct EventsCsv;
 
-/// The `kind` column: `phase`, `contact`, `impact` or `dropped`.
+/// The `kind` column: `phase`, `contact`, `impact`, `overlap` or `dropped`.
 pub fn event_kind(kind: &EventKind) -> &'static str {
     match kind {
         EventKind::Phase(_) => "phase",
         EventKind::Contact { .. } => "contact",
         EventKind::Impact { .. } => "impact",
+        EventKind::Overlap { .. } => "overlap",
         EventKind::Dropped => "dropped",
     }
 }
@@ -61,6 +62,10 @@ pub fn event_detail(kind: &EventKind) -> String {
             finger + 1,
             number(*normal_impulse),
             number(*tangential_impulse)
+        ),
+        EventKind::Overlap { finger } => format!(
+            "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
+            finger + 1
         ),
         EventKind::Dropped => "the object left the hands".into(),
     }
