@@ -24,6 +24,29 @@ pub enum Command {
     Presets,
     /// Print a preset as TOML.
     Show(ShowArgs),
+    /// Run many simulations of a base scenario with keys varied (grid or random), in parallel,
+    /// streamed to results.csv; resumable; with outcome maps.
+    Sweep(SweepArgs),
+}
+
+/// Arguments of `sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The sweep file (TOML): base scenario, varied keys, map.
+    #[arg(value_name = "SWEEP.toml")]
+    pub file: PathBuf,
+    /// Output directory [default: handover-out/<sweep name>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Continue an interrupted sweep: skip the runs already in results.csv.
+    #[arg(long)]
+    pub resume: bool,
+    /// Skip the maps (PNG and SVG).
+    #[arg(long)]
+    pub no_plots: bool,
 }
 
 /// Which scenario: a file, a preset, or (neither) the paper's Fig. 1; then overrides.

@@ -304,6 +304,9 @@ pub struct Simulation {
     published: usize,
     /// Per finger: whether its current overlap with the object (off its face) was reported.
     overlap_reported: [bool; FINGERS],
+    /// The evaluation workspace of the integrator's stages (kept across steps: a locked
+    /// finger's kinematics are computed once).
+    workspace: Snapshot,
     /// Per contact: whether a sliding contact has slipped measurably since it began to slide
     /// (only then does its slip velocity's zero crossing mean that slip stopped).
     slip_armed: [bool; FINGERS],
@@ -316,6 +319,9 @@ struct Snapshot {
     control: [ControlOutput; 2],
     torques: [Vector3<f64>; FINGERS],
     damping_power: f64,
+    /// Per hand: whether its finger models and gravity are the plant's (found once: neither
+    /// changes during a run).
+    shares_kinematics: [Option<bool>; 2],
 }
 
 fn measure(state: &State, hand: usize) -> HandMeasurement {
@@ -341,14 +347,18 @@ fn closed_loop_into(
     state: &State,
     s: &mut Snapshot,
 ) -> Result<(), DynamicsError> {
-    dynamics::kinematics_stage_into(model, &state.position, &state.velocity, &mut s.evaluation);
+    dynamics::state_kinematics_into(model, state, &mut s.evaluation);
     let m = [measure(state, 0), measure(state, 1)];
     for h in 0..2 {
         let (a, b) = (2 * h, 2 * h + 1);
         let hand = &hands[h];
-        s.control[h] = if hand.fingers == [model.fingers[a], model.fingers[b]]
-            && hand.gravity == model.gravity
-        {
+        if s.shares_kinematics[h].is_none() {
+            s.shares_kinematics[h] = Some(
+                hand.fingers == [model.fingers[a], model.fingers[b]]
+                    && hand.gravity == model.gravity,
+            );
+        }
+        s.control[h] = if s.shares_kinematics[h] == Some(true) {
             let e = &s.evaluation;
             hand.update_from(
                 &m[h],
@@ -388,6 +398,7 @@ impl Snapshot {
             control: [out; 2],
             torques: [Vector3::zeros(); FINGERS],
             damping_power: 0.0,
+            shares_kinematics: [None; 2],
         }
     }
 }
@@ -547,6 +558,7 @@ impl Simulation {
             started: false,
             published: 0,
             overlap_reported: [false; FINGERS],
+            workspace: Snapshot::zeroed(),
             slip_armed: [false; FINGERS],
         }
     }
@@ -680,6 +692,8 @@ impl Simulation {
         } else {
             self.start(obs)?;
         }
+        // The hands (pub) may have been changed between segments.
+        self.workspace.shares_kinematics = [None; 2];
         let tol = self.tolerance();
         let end = self.options.end_time;
         let mut next_record = self.options.record_interval.map(|_| self.state.time);
@@ -829,17 +843,17 @@ impl Simulation {
         let hands = &self.hands;
         let base = &self.state;
         let mut evaluations = 0;
-        let mut snap = Snapshot::zeroed();
+        let snap = &mut self.workspace;
         let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
             evaluations += 1;
             let s = with_vector(base, t, y);
-            closed_loop_into(model, hands, &s, &mut snap)?;
-            Ok(derivative(&s, &snap))
+            closed_loop_into(model, hands, &s, snap)?;
+            Ok(derivative(&s, snap))
         };
         let step = dopri5_step(&mut f, t, y, dy, h, tol)?;
         self.stats.evaluations += evaluations;
         // The last stage of the step is evaluated at (t + h, y1).
-        let last = snap;
+        let last = *snap;
         Ok((step, last))
     }
 

@@ -8,5 +8,5 @@ pub use contact::{contact_frame, ContactFrame, Row};
 pub use solve::{
     constraint_violation, evaluate, evaluate_into, kinematics_stage, kinematics_stage_into,
     kinetic_energy, potential_energy, project, project_position, project_velocity, solve_into,
-    DynamicsError, Evaluation, SLOTS,
+    state_kinematics_into, DynamicsError, Evaluation, SLOTS,
 };

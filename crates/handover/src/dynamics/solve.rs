@@ -52,6 +52,9 @@ pub struct Evaluation {
     pub tangential_force: [f64; FINGERS],
     /// Power dissipated by sliding friction, Σ μ f_i |A_i ẋ| [W].
     pub friction_power: f64,
+    /// Joint angles at which a locked finger's kinematics and dynamics were last computed
+    /// (they do not change while it stays locked there).
+    locked_at: [Option<Vector3<f64>>; FINGERS],
 }
 
 impl Evaluation {
@@ -78,6 +81,7 @@ impl Evaluation {
             normal_force: [0.0; FINGERS],
             tangential_force: [0.0; FINGERS],
             friction_power: 0.0,
+            locked_at: [None; FINGERS],
         }
     }
 }
@@ -99,16 +103,36 @@ pub fn kinematics_stage(
 
 /// Writes the stage-1 and stage-2 quantities into `e`.
 pub fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e: &mut Evaluation) {
+    stage_into(model, x, v, &[false; FINGERS], e);
+}
+
+/// The stages 1 and 2 of `state` into `e`: a locked finger's kinematics and dynamics are kept
+/// from the last evaluation into `e` when it is still at the same joint angles.
+pub fn state_kinematics_into(model: &Model, state: &State, e: &mut Evaluation) {
+    stage_into(model, &state.position, &state.velocity, &state.locked, e);
+}
+
+fn stage_into(
+    model: &Model,
+    x: &Coordinates,
+    v: &Coordinates,
+    locked: &[bool; FINGERS],
+    e: &mut Evaluation,
+) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
     let sc = pose.z.sin_cos();
     for i in 0..FINGERS {
         let q = x.fixed_rows::<3>(3 * i).into_owned();
         let qd = v.fixed_rows::<3>(3 * i).into_owned();
-        let (k, d) = model.fingers[i].evaluate(&q, &qd, model.gravity);
-        e.contacts[i] = contact_frame_with(model, i, &k, &qd, &pose, &twist, sc);
-        e.kinematics[i] = k;
-        e.finger_dynamics[i] = d;
+        let cached = locked[i] && qd == Vector3::zeros() && e.locked_at[i] == Some(q);
+        if !cached {
+            let (k, d) = model.fingers[i].evaluate(&q, &qd, model.gravity);
+            e.kinematics[i] = k;
+            e.finger_dynamics[i] = d;
+            e.locked_at[i] = (locked[i] && qd == Vector3::zeros()).then_some(q);
+        }
+        e.contacts[i] = contact_frame_with(model, i, &e.kinematics[i], &qd, &pose, &twist, sc);
     }
 }
 
@@ -354,7 +378,7 @@ pub fn evaluate_into(
     torques: &[Vector3<f64>; FINGERS],
     e: &mut Evaluation,
 ) -> Result<(), DynamicsError> {
-    kinematics_stage_into(model, &state.position, &state.velocity, e);
+    state_kinematics_into(model, state, e);
     solve_into(model, state, torques, e)
 }
 
