@@ -155,8 +155,8 @@ pub struct Schema {
 }
 
 impl Schema {
-    /// The schema of [`Scenario`], from its default serialised, plus `receiver.load_cap` (absent
-    /// by default).
+    /// The schema of [`Scenario`], from its default serialised, plus the keys absent by default
+    /// (`receiver.load_cap`, `giver.joint_angles`, `receiver.joint_angles`).
     pub fn new() -> anyhow::Result<Schema> {
         let defaults = Value::try_from(Scenario::default())?;
         let mut entries = BTreeMap::new();
@@ -179,7 +179,12 @@ impl Schema {
             }
         }
         walk(&defaults, "", &mut entries);
+        // Keys that are absent by default.
         entries.insert("receiver.load_cap".into(), Value::Float(0.0));
+        let angles = Value::Array(vec![Value::Array(vec![Value::Float(0.0); 3]); 2]);
+        for key in ["giver.joint_angles", "receiver.joint_angles"] {
+            walk(&angles, key, &mut entries);
+        }
         Ok(Schema { entries, defaults })
     }
 

@@ -171,6 +171,42 @@ pub fn placed_state(
     Ok(state)
 }
 
+/// How far an explicitly given fingertip centre may be from l/2 + r off the object's centre
+/// line [m] (Table II's joint angles at [`DEFAULT_OBJECT_POSE`] are 0.17 µm off; at the printed
+/// pose, 29 µm).
+pub const EXPLICIT_TOLERANCE: f64 = 1e-6;
+
+/// Checks explicit joint angles `q` of finger `i` against the object at `pose`: the tip centre
+/// must be within [`EXPLICIT_TOLERANCE`] of l/2 + r from the centre line, its contact point on
+/// the face. Returns a description of what is wrong.
+pub fn check_explicit(
+    model: &Model,
+    i: usize,
+    q: &Vector3<f64>,
+    pose: &Vector3<f64>,
+) -> Result<(), String> {
+    let (p, gap) = read_placement(model, i, q, pose);
+    if !(gap.abs() <= EXPLICIT_TOLERANCE) {
+        return Err(format!(
+            "joint angles that put finger {}'s tip centre at l/2 + r from the object's centre line \
+             (within {EXPLICIT_TOLERANCE:e} m; these leave it {:.3e} m {})",
+            i + 1,
+            gap.abs(),
+            if gap > 0.0 { "off the face" } else { "inside the face" }
+        ));
+    }
+    if !(p.contact_height.abs() <= 0.5 * model.object.height) {
+        return Err(format!(
+            "joint angles that put finger {}'s contact point on its face (|Y| ≤ {} m; these give \
+             Y = {} m)",
+            i + 1,
+            0.5 * model.object.height,
+            p.contact_height
+        ));
+    }
+    Ok(())
+}
+
 /// Sets each rolling contact's constant C_i to its current value of Φ_A,i.
 pub fn engage_rolling_references(model: &Model, state: &mut State) {
     let (_, _, contacts) =

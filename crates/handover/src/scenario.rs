@@ -131,6 +131,9 @@ pub struct GiverSpec {
     pub open_damping: f64,
     /// Placements of fingers 1 and 2 (contact height, orientation, elbow).
     pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 1 and 2 at t = 0 [rad], used instead of the placements
+    /// and checked against the faces (absent: placed by inverse kinematics).
+    pub joint_angles: Option<[[f64; 3]; 2]>,
 }
 
 /// The receiver.
@@ -171,6 +174,9 @@ pub struct ReceiverSpec {
     pub seed: u64,
     /// Placements of fingers 3 and 4 at t_0.
     pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 3 and 4 at t_0 [rad], used instead of the placements
+    /// and checked against the faces at t_0 (absent: placed by inverse kinematics).
+    pub joint_angles: Option<[[f64; 3]; 2]>,
 }
 
 /// A receiver behaviour, or none (the giver alone).
@@ -306,6 +312,7 @@ impl Default for GiverSpec {
             open_stiffness: o.stiffness,
             open_damping: o.damping,
             placements: [TABLE_II_PLACEMENTS[0], TABLE_II_PLACEMENTS[1]],
+            joint_angles: None,
         }
     }
 }
@@ -330,6 +337,7 @@ impl Default for ReceiverSpec {
             noise_interval: 0.05,
             seed: 1,
             placements: [TABLE_II_PLACEMENTS[2], TABLE_II_PLACEMENTS[3]],
+            joint_angles: None,
         }
     }
 }
@@ -790,13 +798,35 @@ impl Scenario {
             None,
         ];
         let parked = table_ii_joints();
-        let state = placed_state(&model, &pose, &placements, &parked).map_err(|err| {
+        let mut state = placed_state(&model, &pose, &placements, &parked).map_err(|err| {
             vec![InvalidValue {
                 key: format!("giver.placements[{}].contact_height", err.finger - 1),
                 value: format!("{}", err.contact_height),
                 expected: format!("a placement the finger can reach ({})", err.source),
             }]
         })?;
+        if let Some(angles) = self.giver.joint_angles {
+            for (k, a) in angles.iter().enumerate() {
+                let q = Vector3::from(*a);
+                crate::placement::check_explicit(&model, k, &q, &pose).map_err(|expected| {
+                    vec![InvalidValue {
+                        key: format!("giver.joint_angles[{k}]"),
+                        value: format!("{a:?}"),
+                        expected,
+                    }]
+                })?;
+                state.set_joint_angles(k, &q);
+            }
+            crate::placement::engage_rolling_references(&model, &mut state);
+            // Onto the faces exactly (a move of at most EXPLICIT_TOLERANCE).
+            crate::dynamics::project(&model, &mut state).map_err(|e| {
+                vec![InvalidValue {
+                    key: "giver.joint_angles".into(),
+                    value: format!("{angles:?}"),
+                    expected: format!("joint angles with independent contact constraints ({e})"),
+                }]
+            })?;
+        }
         // The receiver's placements are checked now on the initial pose, so that an unreachable
         // one is reported before the run rather than at t_0.
         if self.has_receiver() {
@@ -874,6 +904,7 @@ impl Scenario {
                 seed: r.seed,
             }),
             placements: r.placements,
+            joint_angles: r.joint_angles.map(|a| a.map(Vector3::from)),
             contact_time: t.receiver_contact,
         });
         let s = &self.simulation;

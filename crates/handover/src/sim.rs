@@ -215,6 +215,14 @@ pub enum SimError {
         /// Its value.
         value: f64,
     },
+    /// The receiver's fingers cannot be placed on the object as it is at t_0.
+    #[error("at t = {time:.6} s: {message}")]
+    Placement {
+        /// Time [s].
+        time: f64,
+        /// What is wrong.
+        message: String,
+    },
     /// No consistent set of contact modes exists.
     #[error("no consistent set of contact modes at t = {time:.9} s")]
     InconsistentModes {
@@ -276,6 +284,8 @@ pub struct ReceiverSetup {
     pub strategy: Receiver,
     /// Placements of fingers 3 and 4 on the object at t_0.
     pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 3 and 4 at t_0 instead of the placements [rad].
+    pub joint_angles: Option<[Vector3<f64>; 2]>,
     /// Contact time t_0 [s].
     pub contact_time: f64,
 }
@@ -990,7 +1000,7 @@ impl Simulation {
         // The receiver's contact at t_0.
         if let Some(r) = self.receiver {
             if r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12 {
-                self.place_receiver(&r.placements)?;
+                self.place_receiver(&r.placements, r.joint_angles)?;
                 changed = true;
             }
         }
@@ -1014,15 +1024,35 @@ impl Simulation {
 
     /// Places the receiver's fingers on the object as it is now, at rest, in rolling contact, and
     /// resolves the (inelastic) impact with the moving object.
-    fn place_receiver(&mut self, placements: &[Placement; 2]) -> Result<(), SimError> {
+    fn place_receiver(
+        &mut self,
+        placements: &[Placement; 2],
+        explicit: Option<[Vector3<f64>; 2]>,
+    ) -> Result<(), SimError> {
         let pose = self.state.position.fixed_rows::<3>(OBJECT).into_owned();
         for (k, p) in placements.iter().enumerate() {
             let i = 2 + k;
-            let q = place_finger(&self.model, i, &pose, p).map_err(|e| SimError::Diverged {
-                time: self.state.time,
-                quantity: format!("receiver placement ({e})"),
-                value: p.contact_height,
-            })?;
+            let time = self.state.time;
+            let q = match explicit {
+                Some(angles) => {
+                    crate::placement::check_explicit(&self.model, i, &angles[k], &pose).map_err(
+                        |expected| SimError::Placement {
+                            time,
+                            message: format!(
+                                "receiver.joint_angles[{k}] = {:?}: expected {expected}",
+                                angles[k].as_slice()
+                            ),
+                        },
+                    )?;
+                    angles[k]
+                }
+                None => {
+                    place_finger(&self.model, i, &pose, p).map_err(|e| SimError::Placement {
+                        time,
+                        message: format!("receiver placement: {e}"),
+                    })?
+                }
+            };
             self.state.set_joint_angles(i, &q);
             self.state.set_joint_rates(i, &Vector3::zeros());
             self.state.locked[i] = false;

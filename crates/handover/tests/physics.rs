@@ -1220,3 +1220,49 @@ fn unreachable_placements_are_errors_not_panics() {
     let err = placed_state(&model, &pose, &bad, &parked()).unwrap_err();
     assert_eq!(err.finger, 4);
 }
+
+#[test]
+fn explicit_table_ii_joint_angles_are_accepted_on_the_consistent_pose_and_refused_on_the_printed_one(
+) {
+    use handover::scenario::Scenario;
+    let q = table_ii_joints();
+    let angles = [0, 1].map(|k| [q[k][0], q[k][1], q[k][2]]);
+    let mut sc = Scenario::default();
+    sc.giver.joint_angles = Some(angles);
+    let sim = sc
+        .build()
+        .expect("Table II's angles fit the consistent pose");
+    let (_, _, contacts) =
+        dynamics::kinematics_stage(&sim.model, &sim.state.position, &sim.state.velocity);
+    for k in 0..2 {
+        // Projected onto the faces by at most the 0.17 µm they were off.
+        assert!(contacts[k].gap.abs() < 1e-14, "gap {}", contacts[k].gap);
+        let moved = (sim.state.joint_angles(k) - q[k]).amax();
+        assert!(moved < 1e-5, "finger {} moved {moved} rad", k + 1);
+    }
+    sc.object.pose = TABLE_II_OBJECT;
+    let err = sc.build().expect_err("29 µm off at the printed pose");
+    assert_eq!(err[0].key, "giver.joint_angles[0]");
+    assert!(err[0].expected.contains("2.9"), "{}", err[0].expected);
+}
+
+#[test]
+fn explicit_receiver_joint_angles_are_checked_against_the_object_where_it_is_at_t0() {
+    use handover::scenario::Scenario;
+    use handover::sim::{NoObserver, SimError};
+    // Table II's receiver angles fit the object's initial pose, but the giver alone lets the
+    // object sag about a millimetre before t_0: the placement is refused then, with the reason.
+    let q = table_ii_joints();
+    let mut sc = Scenario::default();
+    sc.receiver.joint_angles = Some([2, 3].map(|i| [q[i][0], q[i][1], q[i][2]]));
+    let mut sim = sc.build().expect("valid scenario");
+    sim.options.record_interval = None;
+    let report = sim.run(&mut NoObserver);
+    match report.termination {
+        Termination::Failed(SimError::Placement { time, message }) => {
+            assert_eq!(time, sc.timeline.receiver_contact);
+            assert!(message.contains("receiver.joint_angles[0]"), "{message}");
+        }
+        other => panic!("expected a placement failure, got {other:?}"),
+    }
+}
