@@ -186,7 +186,7 @@ pub fn check_explicit(
     pose: &Vector3<f64>,
 ) -> Result<(), String> {
     let (p, gap) = read_placement(model, i, q, pose);
-    if !(gap.abs() <= EXPLICIT_TOLERANCE) {
+    if gap.is_nan() || gap.abs() > EXPLICIT_TOLERANCE {
         return Err(format!(
             "joint angles that put finger {}'s tip centre at l/2 + r from the object's centre line \
              (within {EXPLICIT_TOLERANCE:e} m; these leave it {:.3e} m {})",
@@ -195,7 +195,7 @@ pub fn check_explicit(
             if gap > 0.0 { "off the face" } else { "inside the face" }
         ));
     }
-    if !(p.contact_height.abs() <= 0.5 * model.object.height) {
+    if p.contact_height.is_nan() || p.contact_height.abs() > 0.5 * model.object.height {
         return Err(format!(
             "joint angles that put finger {}'s contact point on its face (|Y| ≤ {} m; these give \
              Y = {} m)",
