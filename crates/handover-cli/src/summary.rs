@@ -55,6 +55,9 @@ pub struct Summary {
     pub max_force_angle_deg: [Option<f64>; FINGERS],
     /// Largest position-level constraint violation found before a projection [m].
     pub max_constraint_violation: f64,
+    /// Deepest overlap of a separated fingertip with the object off its face (an end or a
+    /// corner, not modelled as contacts; 0 when none) [m].
+    pub max_unmodelled_overlap: f64,
     /// Accepted integration steps.
     pub steps: u64,
     /// Evaluations of the dynamics.
@@ -146,6 +149,7 @@ impl Summary {
             },
             max_force_angle_deg: max_angle,
             max_constraint_violation: report.stats.max_constraint_violation,
+            max_unmodelled_overlap: report.stats.max_unmodelled_overlap,
             steps: report.stats.steps,
             evaluations: report.stats.evaluations,
             wall_time_s,
@@ -173,7 +177,7 @@ impl Summary {
             .collect::<Vec<_>>()
             .join("  ");
         let [x, y, theta] = self.final_state.object_pose;
-        let lines = [
+        let mut lines = vec![
             format!("{}: {outcome}", self.name),
             format!(
                 "  receiver contact t_0    {}",
@@ -218,6 +222,15 @@ impl Summary {
             format!("  wall time               {:.3} s", self.wall_time_s),
             format!("  outputs                 {outputs}"),
         ];
+        if self.max_unmodelled_overlap > 0.0 {
+            lines.insert(
+                lines.len() - 3,
+                format!(
+                    "  unmodelled overlap      {:.2e} m (a fingertip over an end or corner of the object)",
+                    self.max_unmodelled_overlap
+                ),
+            );
+        }
         lines.join("\n")
     }
 }
