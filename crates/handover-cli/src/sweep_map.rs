@@ -133,6 +133,40 @@ fn draw_map<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Writes one map as `<stem>.png` and `<stem>.svg`, each under a temporary name first.
+fn write_map(
+    out: &Path,
+    stem: &str,
+    map: &MapSpec,
+    data: &MapData,
+    colour: &dyn Fn(&Vec<String>) -> RGBColor,
+    legend: &[(String, RGBColor)],
+) -> anyhow::Result<()> {
+    for ext in ["png", "svg"] {
+        let name = format!("{stem}.{ext}");
+        let tmp = crate::output::temporary_path(out, &name);
+        if ext == "png" {
+            draw_map(
+                &BitMapBackend::new(&tmp, SIZE).into_drawing_area(),
+                map,
+                data,
+                colour,
+                legend,
+            )?;
+        } else {
+            draw_map(
+                &SVGBackend::new(&tmp, SIZE).into_drawing_area(),
+                map,
+                data,
+                colour,
+                legend,
+            )?;
+        }
+        std::fs::rename(&tmp, out.join(&name))?;
+    }
+    Ok(())
+}
+
 /// Draws the outcome map (and the value map) of each facet, PNG and SVG.
 pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> anyhow::Result<()> {
     let (Some(cx), Some(cy), Some(co)) = (
@@ -191,17 +225,9 @@ pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> any
                 .map(|o| (o.to_string(), outcome_colour(o)))
                 .collect();
         let colour = |r: &Vec<String>| outcome_colour(&r[co]);
-        let png = out.join(format!("map-outcome{suffix}.png"));
-        let svg = out.join(format!("map-outcome{suffix}.svg"));
-        draw_map(
-            &BitMapBackend::new(&png, SIZE).into_drawing_area(),
-            map,
-            &data,
-            &colour,
-            &legend,
-        )?;
-        draw_map(
-            &SVGBackend::new(&svg, SIZE).into_drawing_area(),
+        write_map(
+            out,
+            &format!("map-outcome{suffix}"),
             map,
             &data,
             &colour,
@@ -230,26 +256,17 @@ pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> any
                     ("none".to_string(), RGBColor(200, 200, 200)),
                 ]
             };
-            let mut d2 = MapData {
+            let values_map = MapData {
                 title: data.title.replace("outcome", vname),
                 xs: data.xs.clone(),
                 ys: data.ys.clone(),
-                cells: Vec::new(),
+                cells: data.cells.clone(),
             };
-            d2.cells = data.cells.clone();
-            let png = out.join(format!("map-value{suffix}.png"));
-            let svg = out.join(format!("map-value{suffix}.svg"));
-            draw_map(
-                &BitMapBackend::new(&png, SIZE).into_drawing_area(),
+            write_map(
+                out,
+                &format!("map-value{suffix}"),
                 map,
-                &d2,
-                &colour,
-                &legend,
-            )?;
-            draw_map(
-                &SVGBackend::new(&svg, SIZE).into_drawing_area(),
-                map,
-                &d2,
+                &values_map,
                 &colour,
                 &legend,
             )?;

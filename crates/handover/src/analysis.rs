@@ -93,24 +93,31 @@ fn finger_relations(
     for (k, &i) in fingers.iter().enumerate() {
         let sign = if k == 0 { 1.0 } else { -1.0 };
         let c = &e.contacts[i];
-        let grip_n = sign * grip / (2.0 * r) * c.normal.dot(&span);
-        let load_n = load_share * 0.5 * weight * c.normal.dot(&up);
-        out.push(Relation::new(
-            format!("{} i={}", numbers.0, i + 1),
-            "normal force: grip plus share of the weight",
-            e.normal_force[i],
-            grip_n + load_n,
-            grip_n.abs().max(load_n.abs()),
-        ));
-        let grip_t = sign * grip / (2.0 * r) * c.tangent.dot(&span);
-        let load_t = load_share * 0.5 * weight * c.tangent.dot(&up);
-        out.push(Relation::new(
-            format!("{} i={}", numbers.1, i + 1),
-            "tangential force: grip plus share of the weight",
-            e.tangential_force[i],
-            grip_t + load_t,
-            grip_t.abs().max(load_t.abs()),
-        ));
+        // (9)/(16) along the normal, (10)/(17) along the tangent.
+        for (number, direction, force, meaning) in [
+            (
+                numbers.0,
+                c.normal,
+                e.normal_force[i],
+                "normal force: grip plus share of the weight",
+            ),
+            (
+                numbers.1,
+                c.tangent,
+                e.tangential_force[i],
+                "tangential force: grip plus share of the weight",
+            ),
+        ] {
+            let grip_part = sign * grip / (2.0 * r) * direction.dot(&span);
+            let load_part = load_share * 0.5 * weight * direction.dot(&up);
+            out.push(Relation::new(
+                format!("{number} i={}", i + 1),
+                meaning,
+                force,
+                grip_part + load_part,
+                grip_part.abs().max(load_part.abs()),
+            ));
+        }
         out.push(Relation::new(
             format!("(12) i={}", i + 1),
             "tangential estimate equals minus the tangential force",
