@@ -40,7 +40,7 @@ pub fn execute(cli: &Cli) -> Result<(), CliError> {
                 resume: args.resume,
                 no_plots: args.no_plots,
             };
-            let report = sweep::run_sweep(&sweep, &args.file, &options)?;
+            let report = sweep::run_sweep(&sweep, &options)?;
             print!("{}", report.summary);
             println!(
                 "{} of {} runs in {:.2} s ({:.1} runs/s); results in {}",

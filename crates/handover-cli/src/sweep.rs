@@ -145,6 +145,8 @@ pub struct Sweep {
     pub keys: Vec<String>,
     /// Number of samples.
     pub count: usize,
+    /// The grid values of each varied key (grid mode; empty lists in random mode).
+    grids: Vec<Vec<toml::Value>>,
 }
 
 /// SplitMix64 step: a uniform number in [0, 1).
@@ -279,11 +281,13 @@ impl Sweep {
             return Err(bad(path, "vary: expected at least one [[vary]] key"));
         }
         let keys: Vec<String> = spec.vary.iter().map(|v| v.key.clone()).collect();
+        let mut grids = vec![Vec::new(); spec.vary.len()];
         let count = match spec.mode {
             Mode::Grid => {
                 let mut n = 1usize;
-                for v in &spec.vary {
-                    n = n.saturating_mul(v.grid(path)?.len());
+                for (j, v) in spec.vary.iter().enumerate() {
+                    grids[j] = v.grid(path)?;
+                    n = n.saturating_mul(grids[j].len());
                 }
                 n
             }
@@ -326,27 +330,27 @@ impl Sweep {
             base,
             keys,
             count,
+            grids,
         };
         // Every fixed override and the first sample must load: a typo fails now, not per row.
-        load(sweep.base.clone(), &sweep.sets(0, path)?).map_err(in_file)?;
+        load(sweep.base.clone(), &sweep.sets(0)).map_err(in_file)?;
         Ok(sweep)
     }
 
     /// The values of sample `index`, one per varied key.
-    pub fn values(&self, index: usize, file: &Path) -> Result<Vec<toml::Value>, CliError> {
+    pub fn values(&self, index: usize) -> Vec<toml::Value> {
         match self.spec.mode {
             Mode::Grid => {
                 let mut k = index;
                 let mut out = vec![toml::Value::Boolean(false); self.keys.len()];
                 // The last key varies fastest.
-                for (j, v) in self.spec.vary.iter().enumerate().rev() {
-                    let g = v.grid(file)?;
+                for (j, g) in self.grids.iter().enumerate().rev() {
                     out[j] = g[k % g.len()].clone();
                     k /= g.len();
                 }
-                Ok(out)
+                out
             }
-            Mode::Random => Ok(self
+            Mode::Random => self
                 .spec
                 .vary
                 .iter()
@@ -361,22 +365,22 @@ impl Sweep {
                     uniform01(&mut state);
                     v.draw(&mut state)
                 })
-                .collect()),
+                .collect(),
         }
     }
 
     /// The `--set` overrides of sample `index`: the fixed ones, then the varied ones.
-    pub fn sets(&self, index: usize, file: &Path) -> Result<Vec<String>, CliError> {
+    pub fn sets(&self, index: usize) -> Vec<String> {
         let mut sets: Vec<String> = self
             .spec
             .set
             .iter()
             .map(|(k, v)| format!("{k}={}", value_text(v)))
             .collect();
-        for (k, v) in self.keys.iter().zip(self.values(index, file)?) {
+        for (k, v) in self.keys.iter().zip(self.values(index)) {
             sets.push(format!("{k}={}", value_text(&v)));
         }
-        Ok(sets)
+        sets
     }
 
     /// The header of `results.csv`.
@@ -414,13 +418,13 @@ fn cell(v: Option<f64>) -> String {
 }
 
 /// Runs sample `index`: its row of `results.csv` and its wall time.
-fn run_sample(sweep: &Sweep, file: &Path, index: usize) -> (Vec<String>, f64) {
+fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
     let start = Instant::now();
     let mut row = vec![index.to_string()];
-    let values = sweep.values(index, file).unwrap_or_default();
+    let values = sweep.values(index);
     row.extend(values.iter().map(value_cell));
     let result = (|| -> Result<Vec<String>, String> {
-        let sets = sweep.sets(index, file).map_err(|e| e.to_string())?;
+        let sets = sweep.sets(index);
         let loaded = load(sweep.base.clone(), &sets).map_err(|e| e.to_string())?;
         let mut sim = loaded.build().map_err(|e| e.to_string())?;
         sim.options.record_interval = None;
@@ -546,11 +550,7 @@ pub struct SweepReport {
 }
 
 /// Runs the sweep, streaming rows to `results.csv` (flushed after each batch of runs in flight).
-pub fn run_sweep(
-    sweep: &Sweep,
-    file: &Path,
-    options: &SweepOptions,
-) -> Result<SweepReport, CliError> {
+pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, CliError> {
     std::fs::create_dir_all(&options.out).with_context(|| {
         format!(
             "{}: cannot create the output directory",
@@ -610,7 +610,7 @@ pub fn run_sweep(
         let rows: Vec<(Vec<String>, f64)> = pool.install(|| {
             (next..end)
                 .into_par_iter()
-                .map(|i| run_sample(sweep, file, i))
+                .map(|i| run_sample(sweep, i))
                 .collect()
         });
         for (k, (row, wall)) in rows.iter().enumerate() {
@@ -624,7 +624,12 @@ pub fn run_sweep(
     }
     progress.finish_and_clear();
     drop(writer);
-    let table = read_results(&results)?;
+    let mut wanted: Vec<&str> = sweep.keys.iter().map(String::as_str).collect();
+    wanted.push("outcome");
+    if let Some(v) = sweep.spec.map.as_ref().and_then(|m| m.value.as_deref()) {
+        wanted.push(v);
+    }
+    let table = read_results(&results, &wanted)?;
     let summary = summarise(sweep, &table);
     crate::output::write_file(&options.out.join("summary.txt"), |w| {
         w.write_all(summary.as_bytes())?;
@@ -663,39 +668,60 @@ impl Table {
     }
 }
 
-fn read_results(path: &Path) -> Result<Table, CliError> {
+/// The columns of `results.csv` named in `wanted` (by name, with or without its unit): only what
+/// the summary and the maps use is kept in memory.
+fn read_results(path: &Path, wanted: &[&str]) -> Result<Table, CliError> {
     let mut reader =
         csv::Reader::from_path(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let header = reader
+    let all: Vec<String> = reader
         .headers()
         .context("results header")?
         .iter()
         .map(str::to_owned)
         .collect();
+    let keep: Vec<usize> = (0..all.len())
+        .filter(|&c| {
+            wanted
+                .iter()
+                .any(|w| all[c] == *w || all[c].split(" [").next() == Some(w))
+        })
+        .collect();
+    let header = keep.iter().map(|&c| all[c].clone()).collect();
     let mut rows = Vec::new();
     for r in reader.records() {
+        let r = r.context("results row")?;
         rows.push(
-            r.context("results row")?
-                .iter()
-                .map(str::to_owned)
+            keep.iter()
+                .map(|&c| r.get(c).unwrap_or("").to_owned())
                 .collect(),
         );
     }
     Ok(Table { header, rows })
 }
 
-/// Outcome counts, per combination of the varied keys that are not on the map (all rows when
-/// every varied key is on it).
+/// Outcome counts, per combination of the values of the unmapped varied keys that take words
+/// (all rows together when there are none).
 pub fn summarise(sweep: &Sweep, table: &Table) -> String {
     let outcome_col = table.column("outcome").unwrap_or(0);
-    let facet_keys: Vec<&String> = match &sweep.spec.map {
-        Some(m) => sweep
-            .keys
-            .iter()
-            .filter(|k| **k != m.x && **k != m.y)
-            .collect(),
-        None => sweep.keys.iter().take(1).collect(),
+    // Group by the unmapped keys whose values are words (a strategy, a behaviour), never by a
+    // number: a random number makes as many groups as samples.
+    let categorical = |k: &String| {
+        table
+            .column(k)
+            .is_some_and(|c| table.rows.iter().all(|r| r[c].parse::<f64>().is_err()))
     };
+    let facet_keys: Vec<&String> = sweep
+        .keys
+        .iter()
+        .filter(|k| {
+            sweep
+                .spec
+                .map
+                .as_ref()
+                .is_none_or(|m| **k != m.x && **k != m.y)
+        })
+        .filter(|k| categorical(k))
+        .collect();
     let mut groups: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
     for row in &table.rows {
         let facet = facet_keys
