@@ -67,7 +67,7 @@ impl Default for Options {
             relative_tolerance: 1e-8,
             position_tolerance: 1e-10,
             velocity_tolerance: 1e-8,
-            max_step: 0.01,
+            max_step: 0.0125,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),
@@ -372,10 +372,8 @@ fn closed_loop_into(
             let e = &s.evaluation;
             hand.update_from(
                 &m[h],
-                &[
-                    (e.kinematics[a], e.finger_dynamics[a].gravity),
-                    (e.kinematics[b], e.finger_dynamics[b].gravity),
-                ],
+                [&e.kinematics[a], &e.kinematics[b]],
+                [&e.finger_dynamics[a].gravity, &e.finger_dynamics[b].gravity],
             )
         } else {
             hand.update(&m[h])
@@ -766,22 +764,20 @@ impl Simulation {
             self.check_finite()?;
             // Projection, when the step drifted off the constraints by more than round-off.
             let (position_drift, velocity_drift) = drift(&end_state, &s1.evaluation);
-            let mut projected = false;
-            if event_at.is_some() || position_drift > 1e-14 || velocity_drift > 1e-12 {
-                let violation = dynamics::project(&self.model, &mut self.state)?;
-                self.stats.max_constraint_violation =
-                    self.stats.max_constraint_violation.max(violation);
-                if violation > self.options.violation_limit {
-                    return Err(SimError::Diverged {
-                        time: self.state.time,
-                        quantity: "constraint violation [m]".into(),
-                        value: violation,
-                    });
-                }
-                projected = true;
-            } else {
-                self.stats.max_constraint_violation =
-                    self.stats.max_constraint_violation.max(position_drift);
+            let violation =
+                if event_at.is_some() || position_drift > 1e-14 || velocity_drift > 1e-12 {
+                    dynamics::project(&self.model, &mut self.state)?
+                } else {
+                    position_drift
+                };
+            self.stats.max_constraint_violation =
+                self.stats.max_constraint_violation.max(violation);
+            if violation > self.options.violation_limit {
+                return Err(SimError::Diverged {
+                    time: self.state.time,
+                    quantity: "constraint violation [m]".into(),
+                    value: violation,
+                });
             }
             let mut changed = false;
             if crossing {
@@ -799,11 +795,20 @@ impl Simulation {
                 h = size * step_factor(step.error);
             }
             y = self.vector();
-            if changed || projected || event_at.is_some() {
+            if changed || event_at.is_some() {
                 let snap = self.snapshot()?;
                 dy = derivative(&self.state, &snap);
-                g0 = self.guard_values()?;
+                g0 = guards(
+                    &self.model,
+                    &self.state,
+                    &snap,
+                    &self.giver,
+                    self.receiver.as_ref().map(|r| &r.strategy),
+                    &self.slip_armed,
+                );
             } else {
+                // First same as last: a projection moved the state by round-off only, far below
+                // the tolerance, so the step's last derivative and guards still stand.
                 dy = step.dy1;
                 g0 = g1;
             }

@@ -456,7 +456,7 @@ impl GraspController {
         let both = [0, 1].map(|k| {
             self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
         });
-        self.update_from(m, &both)
+        self.update_from(m, [&both[0].0, &both[1].0], [&both[0].1, &both[1].1])
     }
 
     /// The control law from the kinematics and gravity torques of the measured configuration,
@@ -465,10 +465,10 @@ impl GraspController {
     pub fn update_from(
         &self,
         m: &HandMeasurement,
-        both: &[(FingerKinematics, Vector3<f64>); 2],
+        kin: [&FingerKinematics; 2],
+        gravity: [&Vector3<f64>; 2],
     ) -> ControlOutput {
         let t = m.time;
-        let kin = both.map(|b| b.0);
         let tips = [kin[0].tip, kin[1].tip];
         let tip_velocities = [kin[0].tip_velocity, kin[1].tip_velocity];
         let r = self.fingers[0].tip_radius;
@@ -489,7 +489,7 @@ impl GraspController {
                 for k in 0..2 {
                     let sign = if k == 0 { 1.0 } else { -1.0 };
                     let jt = kin[k].jacobian.transpose();
-                    let gravity = both[k].1;
+                    let gravity = gravity[k];
                     let force = span * (sign * grip_force / (2.0 * r))
                         + Vector2::new(0.0, 0.5 * load * self.gravity);
                     torques[k] = gravity - m.rates[k] * self.gains.damping + jt * force
@@ -506,7 +506,7 @@ impl GraspController {
                     let force =
                         (targets[k] - tips[k]) * o.stiffness - tip_velocities[k] * o.damping;
                     let turn = -o.orientation_stiffness * (kin[k].orientation - orientations[k]);
-                    torques[k] = both[k].1 - m.rates[k] * self.gains.damping
+                    torques[k] = gravity[k] - m.rates[k] * self.gains.damping
                         + jt * force
                         + Vector3::repeat(turn);
                 }

@@ -108,6 +108,7 @@ pub fn contact_frame(
 }
 
 /// [`contact_frame`] with (sin θ_o, cos θ_o) given.
+#[inline]
 pub(crate) fn contact_frame_with(
     model: &Model,
     i: usize,

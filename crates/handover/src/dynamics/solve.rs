@@ -156,6 +156,7 @@ fn inverse_masses(
 }
 
 /// Rows and force columns of the active constraints, by slot (2i normal, 2i+1 rolling).
+#[inline]
 fn active_rows(
     model: &Model,
     state: &State,
@@ -193,6 +194,7 @@ struct Schur {
     object_cols: [Vector3<f64>; SLOTS],
 }
 
+#[inline]
 fn schur(
     minv: &[Matrix3<f64>; FINGERS],
     minv_object: &Vector3<f64>,
@@ -246,6 +248,7 @@ fn schur(
 /// S (no sliding contact: every force column is its row, and S = a M_s⁻¹ aᵀ is positive definite
 /// for independent rows) is solved by Cholesky; otherwise by Gaussian elimination with partial
 /// pivoting.
+#[inline]
 fn solve_schur(
     schur: &Schur,
     rhs: &SVector<f64, SLOTS>,

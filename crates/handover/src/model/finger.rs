@@ -136,6 +136,7 @@ impl Finger {
         jac
     }
 
+    #[inline]
     fn kinematics_with(
         &self,
         u: &[Vector2<f64>; JOINTS],
@@ -270,6 +271,7 @@ impl Finger {
     }
 
     /// Kinematics and dynamics at (q, q̇) from one evaluation of the link directions.
+    #[inline]
     pub fn evaluate(
         &self,
         q: &Vector3<f64>,
@@ -297,6 +299,7 @@ impl Finger {
         )
     }
 
+    #[inline]
     fn dynamics_with(
         &self,
         u: &[Vector2<f64>; JOINTS],
