@@ -6,7 +6,7 @@
 //! controllers' estimates; Y_i are the contact heights. Eq. (14) is read with f_d / r, like (20)
 //! (the printed 2r is a misprint, MODEL.md §9).
 
-use crate::control::{GraspController, GripLaw, HandMeasurement, HandMode, LoadLaw};
+use crate::control::{GraspController, GripLaw, HandMode, LoadLaw};
 use crate::dynamics::{self, DynamicsError, Evaluation};
 use crate::model::{Model, FINGERS};
 use crate::sim::{Report, Simulation, Termination};
@@ -48,17 +48,13 @@ impl Relation {
     }
 }
 
-fn measurement(state: &State, hand: usize) -> HandMeasurement {
-    state.hand_measurement(hand)
-}
-
 /// Evaluates the closed loop (both controllers, then the dynamics) at `state`.
 pub fn closed_loop_evaluation(
     model: &Model,
     hands: &[GraspController; 2],
     state: &State,
 ) -> Result<Evaluation, DynamicsError> {
-    let out = [0, 1].map(|h| hands[h].update(&measurement(state, h)));
+    let out = [0, 1].map(|h| hands[h].update(&state.hand_measurement(h)));
     let torques = [
         out[0].torques[0],
         out[0].torques[1],
@@ -88,7 +84,7 @@ fn finger_relations(
     let weight = model.object.mass * model.gravity;
     let up = Vector2::new(0.0, 1.0);
     let est = hand
-        .update(&measurement(state, fingers[0] / 2))
+        .update(&state.hand_measurement(fingers[0] / 2))
         .tangential_estimates;
     for (k, &i) in fingers.iter().enumerate() {
         let sign = if k == 0 { 1.0 } else { -1.0 };
@@ -129,7 +125,7 @@ fn finger_relations(
 }
 
 fn grip_now(hand: &GraspController, state: &State, hand_index: usize) -> f64 {
-    hand.update(&measurement(state, hand_index)).grip_force
+    hand.update(&state.hand_measurement(hand_index)).grip_force
 }
 
 /// Relations (9)–(15) for the hand `hand_index` (0 giver, 1 receiver) holding the object alone.
@@ -142,7 +138,7 @@ pub fn one_hand_relations(
     let e = closed_loop_evaluation(model, hands, state)?;
     let hand = &hands[hand_index];
     let fingers = [2 * hand_index, 2 * hand_index + 1];
-    let m = measurement(state, hand_index);
+    let m = state.hand_measurement(hand_index);
     let grip = grip_now(hand, state, hand_index);
     let r = model.fingers[fingers[0]].tip_radius;
     let weight = model.object.mass * model.gravity;
@@ -204,7 +200,7 @@ pub fn two_hand_relations(
     hands: &[GraspController; 2],
 ) -> Result<Vec<Relation>, DynamicsError> {
     let e = closed_loop_evaluation(model, hands, state)?;
-    let m = [measurement(state, 0), measurement(state, 1)];
+    let m = [state.hand_measurement(0), state.hand_measurement(1)];
     let f_d = grip_now(&hands[0], state, 0);
     let f_init = grip_now(&hands[1], state, 1);
     let r = model.fingers[0].tip_radius;
@@ -298,7 +294,7 @@ pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f
     let mut v = dynamics::kinetic_energy(model, state)
         + model.object.mass * model.gravity * state.object_position().y;
     for (h, hand) in hands.iter().enumerate() {
-        let m = measurement(state, h);
+        let m = state.hand_measurement(h);
         let fingers = [2 * h, 2 * h + 1];
         let tips = [0, 1].map(|k| hand.fingers[k].tip_position(&m.angles[k]));
         match hand.mode {

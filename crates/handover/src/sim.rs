@@ -17,7 +17,7 @@
 //! 5. **Projection** of positions and velocities onto the active constraints.
 //! 6. **Observers** receive the recorded instants of the step (dense output) and the events.
 
-use crate::control::{ControlOutput, GraspController, HandMeasurement, HandMode};
+use crate::control::{ControlOutput, GraspController, HandMode};
 use crate::dynamics::{self, DynamicsError, Evaluation};
 use crate::integrate::{dopri5_step, step_factor, Step, Tolerance};
 use crate::model::{Friction, Model, DOF, FINGERS, OBJECT};
@@ -334,10 +334,6 @@ struct Snapshot {
     shares_kinematics: [Option<bool>; 2],
 }
 
-fn measure(state: &State, hand: usize) -> HandMeasurement {
-    state.hand_measurement(hand)
-}
-
 fn closed_loop(
     model: &Model,
     hands: &[GraspController; 2],
@@ -358,7 +354,7 @@ fn closed_loop_into(
     s: &mut Snapshot,
 ) -> Result<(), DynamicsError> {
     dynamics::state_kinematics_into(model, state, &mut s.evaluation);
-    let m = [measure(state, 0), measure(state, 1)];
+    let m = [state.hand_measurement(0), state.hand_measurement(1)];
     for h in 0..2 {
         let (a, b) = (2 * h, 2 * h + 1);
         let hand = &hands[h];
@@ -682,7 +678,7 @@ impl Simulation {
     }
 
     fn start(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
-        let m = measure(&self.state, 0);
+        let m = self.state.hand_measurement(0);
         self.giver.start(&mut self.hands[0], &m);
         self.log(EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)));
         self.resolve()?;
@@ -1010,13 +1006,13 @@ impl Simulation {
             }
         }
         let out0 = self.snapshot()?.control[0];
-        let m0 = measure(&self.state, 0);
+        let m0 = self.state.hand_measurement(0);
         if let Some(p) = self.giver.on_time(&mut self.hands[0], &m0, &out0) {
             self.log(EventKind::Phase(p));
             changed = true;
         }
         if let Some(mut r) = self.receiver {
-            let m1 = measure(&self.state, 1);
+            let m1 = self.state.hand_measurement(1);
             if let Some(p) = r.strategy.on_time(&mut self.hands[1], &m1) {
                 self.receiver = Some(r);
                 self.log(EventKind::Phase(p));
@@ -1083,7 +1079,7 @@ impl Simulation {
             });
         }
         if let Some(mut r) = self.receiver {
-            let m = measure(&self.state, 1);
+            let m = self.state.hand_measurement(1);
             let p = r.strategy.touch(&mut self.hands[1], &m);
             self.receiver = Some(r);
             self.log(EventKind::Phase(p));
@@ -1100,7 +1096,7 @@ impl Simulation {
         // Strategy guards.
         let s = self.snapshot()?;
         if self.giver.guard(&s.control[0]).is_some_and(|g| g < 0.0) {
-            let m = measure(&self.state, 0);
+            let m = self.state.hand_measurement(0);
             if let Some(p) = self.giver.on_guard(&mut self.hands[0], &m) {
                 self.log(EventKind::Phase(p));
                 changed = true;
@@ -1108,7 +1104,7 @@ impl Simulation {
         }
         if let Some(mut r) = self.receiver {
             if r.strategy.guard(&s.control[1]).is_some_and(|g| g < 0.0) {
-                let m = measure(&self.state, 1);
+                let m = self.state.hand_measurement(1);
                 if let Some(p) = r.strategy.on_guard(&mut self.hands[1], &m, &s.control[1]) {
                     self.receiver = Some(r);
                     self.log(EventKind::Phase(p));
