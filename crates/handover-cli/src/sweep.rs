@@ -434,7 +434,11 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
             _ => String::new(),
         };
         let name = outcome(&sim, &report).map_or("error", Outcome::name);
-        let angles = |i: usize| Some(report.stats.max_force_angle[i].to_degrees());
+        // Empty for a finger that never touched (its largest angle stayed exactly zero).
+        let angles = |i: usize| {
+            let a = report.stats.max_force_angle[i];
+            (a > 0.0).then(|| a.to_degrees())
+        };
         let settle = match report.last_motion {
             None => Some(0.0),
             Some(t) if t < report.end_time => Some(t),

@@ -378,8 +378,13 @@ fn out_of_range_values_name_key_value_and_range() {
         &["run", "--set", "giver.placements[0].contact_height=0.3"],
         &[
             "giver.placements[0].contact_height = 0.3",
-            "a placement the finger can reach",
+            "a height on the face, within ±h_o/2 = ±0.018 m",
         ],
+    );
+    // On the face, but out of the finger's reach: inverse kinematics says so.
+    bad_input(
+        &["run", "--set", "object.pose=[0.3, 0.06, 0.08]"],
+        &["giver.placements[0]", "a placement the finger can reach"],
     );
 }
 

@@ -6,12 +6,11 @@
 //! controllers' estimates; Y_i are the contact heights. Eq. (14) is read with f_d / r, like (20)
 //! (the printed 2r is a misprint, MODEL.md §9).
 
-use crate::control::{GraspController, GripLaw, HandMode, LoadLaw};
+use crate::control::{GraspController, HandMode, LoadLaw};
 use crate::dynamics::{self, DynamicsError, Evaluation};
 use crate::model::{Model, FINGERS};
 use crate::sim::{Report, Simulation, Termination};
 use crate::state::State;
-use crate::strategy::GiverPhase;
 use nalgebra::Vector2;
 use serde::Serialize;
 
@@ -336,26 +335,18 @@ pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f
     v
 }
 
-/// Whether the hands' set points are constant in time at this instant (so that V of
-/// [`lyapunov`] obeys dV/dt = −W): constant grip and a constant or estimated load term.
-pub fn set_points_constant(hands: &[GraspController; 2]) -> bool {
-    hands.iter().all(|h| {
-        matches!(h.grip, GripLaw::Constant(_))
-            && matches!(h.load, LoadLaw::Constant(_) | LoadLaw::Estimator { .. })
-    })
-}
-
 /// The outcome of a hand-over run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
-    /// The giver let go and the receiver holds the object at rest at the end.
+    /// The giver's fingers no longer touch the object and the receiver holds it at rest at the
+    /// end.
     HandedOver,
-    /// The giver never let go and the object is held at the end.
+    /// The giver's fingers still touch the object at the end.
     GiverKept,
     /// The object left the hands.
     Dropped,
-    /// The giver let go and the receiver still touches the object, but it is not at rest.
+    /// The giver let go; the object is touched but not held at rest by the receiver.
     Unsettled,
 }
 
@@ -382,20 +373,15 @@ pub fn outcome(sim: &Simulation, report: &Report) -> Option<Outcome> {
     let touching = |i: usize| s.modes[i].touching();
     let at_rest = s.object_velocity().norm() < sim.options.settle_speed
         && s.object_angular_velocity().abs() < sim.options.settle_speed;
-    Some(if sim.giver.phase == GiverPhase::Open {
-        if touching(2) && touching(3) {
-            if at_rest {
-                Outcome::HandedOver
-            } else {
-                Outcome::Unsettled
-            }
-        } else if (0..FINGERS).any(touching) {
-            Outcome::Unsettled
-        } else {
-            Outcome::Dropped
-        }
-    } else if (0..FINGERS).any(touching) {
+    let giver_touches = touching(0) || touching(1);
+    let receiver_holds = touching(2) && touching(3);
+    // From the simulated contacts; the strategy's phase names nothing here.
+    Some(if giver_touches {
         Outcome::GiverKept
+    } else if receiver_holds && at_rest {
+        Outcome::HandedOver
+    } else if (0..FINGERS).any(touching) {
+        Outcome::Unsettled
     } else {
         Outcome::Dropped
     })

@@ -400,6 +400,14 @@ pub struct InvalidValue {
     pub expected: String,
 }
 
+/// A placement as a message shows it.
+fn placement_text(p: &Placement) -> String {
+    format!(
+        "{{ contact_height = {}, orientation = {}, elbow = {:?} }}",
+        p.contact_height, p.orientation, p.elbow
+    )
+}
+
 /// A value as a message shows it: plainly at ordinary magnitudes, in exponent form otherwise.
 fn show(v: f64) -> String {
     if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
@@ -651,6 +659,44 @@ impl Scenario {
             r.noise_interval > 0.0,
             positive,
         );
+        let half = 0.5 * self.object.height;
+        for (hand, placements) in [
+            ("giver", &self.giver.placements),
+            ("receiver", &self.receiver.placements),
+        ] {
+            for (k, p) in placements.iter().enumerate() {
+                check(
+                    &mut e,
+                    &format!("{hand}.placements[{k}].contact_height"),
+                    p.contact_height,
+                    p.contact_height.abs() <= half,
+                    &format!("a height on the face, within ±h_o/2 = ±{half} m"),
+                );
+                check(
+                    &mut e,
+                    &format!("{hand}.placements[{k}].orientation"),
+                    p.orientation,
+                    true,
+                    "a finite angle",
+                );
+            }
+        }
+        for (hand, angles) in [
+            ("giver", &self.giver.joint_angles),
+            ("receiver", &self.receiver.joint_angles),
+        ] {
+            for (k, a) in angles.iter().flatten().enumerate() {
+                for (j, v) in a.iter().enumerate() {
+                    check(
+                        &mut e,
+                        &format!("{hand}.joint_angles[{k}][{j}]"),
+                        *v,
+                        true,
+                        "a finite angle",
+                    );
+                }
+            }
+        }
         let t = &self.timeline;
         check(&mut e, "timeline.end", t.end, t.end > 0.0, positive);
         check(
@@ -800,8 +846,8 @@ impl Scenario {
         let parked = table_ii_joints();
         let mut state = placed_state(&model, &pose, &placements, &parked).map_err(|err| {
             vec![InvalidValue {
-                key: format!("giver.placements[{}].contact_height", err.finger - 1),
-                value: format!("{}", err.contact_height),
+                key: format!("giver.placements[{}]", err.finger - 1),
+                value: placement_text(&self.giver.placements[err.finger - 1]),
                 expected: format!("a placement the finger can reach ({})", err.source),
             }]
         })?;
@@ -834,8 +880,8 @@ impl Scenario {
                 crate::placement::place_finger(&model, 2 + k, &pose, &self.receiver.placements[k])
                     .map_err(|err| {
                         vec![InvalidValue {
-                            key: format!("receiver.placements[{k}].contact_height"),
-                            value: format!("{}", err.contact_height),
+                            key: format!("receiver.placements[{k}]"),
+                            value: placement_text(&self.receiver.placements[k]),
                             expected: format!("a placement the finger can reach ({})", err.source),
                         }]
                     })?;

@@ -87,8 +87,6 @@ pub enum ModeReason {
     ConeExceeded,
     /// The slip velocity crossed zero with the cone satisfied.
     SlipStopped,
-    /// The slip velocity crossed zero and the cone still fails: slip reverses.
-    SlipReversed,
     /// The contact point left the face.
     OffFace,
     /// The fingertip struck the face.
@@ -106,7 +104,6 @@ impl ModeReason {
             ModeReason::Tension => "tension",
             ModeReason::ConeExceeded => "cone-exceeded",
             ModeReason::SlipStopped => "slip-stopped",
-            ModeReason::SlipReversed => "slip-reversed",
             ModeReason::OffFace => "off-face",
             ModeReason::Impact => "impact",
             ModeReason::Placed => "placed",
@@ -314,6 +311,8 @@ pub struct Simulation {
     published: usize,
     /// Per finger: whether its current overlap with the object (off its face) was reported.
     overlap_reported: [bool; FINGERS],
+    /// The next instant to record, kept across run segments.
+    next_record: Option<f64>,
     /// The evaluation workspace of the integrator's stages (kept across steps: a locked
     /// finger's kinematics are computed once).
     workspace: Snapshot,
@@ -477,6 +476,9 @@ pub fn clearance(model: &Model, i: usize, c: &dynamics::ContactFrame) -> f64 {
 /// Number of guard slots: five per contact and one per strategy.
 const GUARDS: usize = 5 * FINGERS + 2;
 const INACTIVE: f64 = f64::INFINITY;
+/// Guard values this close below zero after a resolution count as zero (the consistency
+/// search's tolerance on forces, speeds and gaps).
+const GUARD_SLACK: f64 = 1e-9;
 /// Slip speed a sliding contact must exceed before its slip counts as begun [m/s].
 const SLIP_SLACK: f64 = 1e-10;
 /// Slip acceleration against its direction that makes a fresh slip inconsistent [m/s²].
@@ -563,6 +565,7 @@ impl Simulation {
             published: 0,
             overlap_reported: [false; FINGERS],
             workspace: Snapshot::zeroed(),
+            next_record: None,
             slip_armed: [false; FINGERS],
         }
     }
@@ -682,6 +685,9 @@ impl Simulation {
         self.giver.start(&mut self.hands[0], &m);
         self.log(EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)));
         self.resolve()?;
+        // Time events at the start time itself (a receiver in contact from t = 0, say).
+        self.apply_time_events()?;
+        self.resolve()?;
         self.publish(obs)?;
         self.started = true;
         Ok(())
@@ -689,18 +695,24 @@ impl Simulation {
 
     fn run_inner(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
         if self.started {
-            // Set points may have been changed between segments (a hand opened, say): make the
-            // contact modes consistent with them before stepping on.
+            // Set points or the model may have been changed between segments (a hand opened,
+            // say): start from a fresh workspace and make the contact modes consistent.
+            self.workspace = Snapshot::zeroed();
+            self.resolve()?;
+            self.apply_time_events()?;
             self.resolve()?;
             self.publish(obs)?;
         } else {
             self.start(obs)?;
         }
-        // The hands (pub) may have been changed between segments.
-        self.workspace.shares_kinematics = [None; 2];
         let tol = self.tolerance();
         let end = self.options.end_time;
-        let mut next_record = self.options.record_interval.map(|_| self.state.time);
+        // The next instant to record: the current one, unless a previous segment recorded it.
+        let mut next_record = match (self.options.record_interval, self.next_record) {
+            (None, _) => None,
+            (Some(_), Some(t)) if t >= self.state.time => Some(t),
+            (Some(_), _) => Some(self.state.time),
+        };
         self.record_until(None, self.state.time, &mut next_record, obs)?;
         let mut h = self.options.max_step.min(1e-4);
         let mut y = self.vector();
@@ -760,12 +772,12 @@ impl Simulation {
             self.check_finite()?;
             // Projection, when the step drifted off the constraints by more than round-off.
             let (position_drift, velocity_drift) = drift(&end_state, &s1.evaluation);
-            let violation =
-                if event_at.is_some() || position_drift > 1e-14 || velocity_drift > 1e-12 {
-                    dynamics::project(&self.model, &mut self.state)?
-                } else {
-                    position_drift
-                };
+            let projected = event_at.is_some() || position_drift > 1e-14 || velocity_drift > 1e-12;
+            let violation = if projected {
+                dynamics::project(&self.model, &mut self.state)?
+            } else {
+                position_drift
+            };
             self.stats.max_constraint_violation =
                 self.stats.max_constraint_violation.max(violation);
             if violation > self.options.violation_limit {
@@ -791,7 +803,8 @@ impl Simulation {
                 h = size * step_factor(step.error);
             }
             y = self.vector();
-            if changed || event_at.is_some() {
+            let moved = projected && (violation > 1e-12 || velocity_drift > 1e-10);
+            if changed || event_at.is_some() || moved {
                 let snap = self.snapshot()?;
                 dy = derivative(&self.state, &snap);
                 g0 = guards(
@@ -803,14 +816,25 @@ impl Simulation {
                     &self.slip_armed,
                 );
             } else {
-                // First same as last: a projection moved the state by round-off only, far below
-                // the tolerance, so the step's last derivative and guards still stand.
+                // First same as last: no projection, or one that moved the state by round-off
+                // only (at most 1e-12 m, 1e-10 m/s), far below the tolerance.
                 dy = step.dy1;
                 g0 = g1;
             }
-            self.arm_slips(&s1);
+            // A force or slip guard the mode resolution accepted within its tolerance (say
+            // f = -1e-12 N) starts at zero, so that its next step still sees it cross. (Not the
+            // clearance of a separated tip: a small overlap off the face stays reported.)
+            for (k, g) in g0.iter_mut().enumerate() {
+                if k < 5 * FINGERS && k % 5 <= 2 && *g < 0.0 && *g > -GUARD_SLACK {
+                    *g = 0.0;
+                }
+            }
+            // (A step cut short at an event ends before `end_state`, which is not visited.)
+            if event_at.is_none() {
+                self.arm_slips(&s1);
+            }
             for i in 0..FINGERS {
-                if !end_state.locked[i] && !end_state.modes[i].touching() {
+                if event_at.is_none() && !end_state.locked[i] && !end_state.modes[i].touching() {
                     let clear = clearance(&self.model, i, &s1.evaluation.contacts[i]);
                     if clear < -GAP_SLACK {
                         self.stats.max_unmodelled_overlap =
@@ -992,6 +1016,7 @@ impl Simulation {
             tk = k * interval;
         }
         *next_record = Some(tk);
+        self.next_record = Some(tk);
         Ok(())
     }
 
@@ -1058,10 +1083,12 @@ impl Simulation {
             self.state.set_joint_rates(i, &Vector3::zeros());
             self.state.locked[i] = false;
         }
+        let (_, _, c) =
+            dynamics::kinematics_stage(&self.model, &self.state.position, &self.state.velocity);
         for i in 2..4 {
             self.state.modes[i] = ContactMode::Rolling;
+            self.state.rolling_reference[i] = c[i].rolling_coordinate;
         }
-        crate::placement::engage_rolling_references(&self.model, &mut self.state);
         dynamics::project(&self.model, &mut self.state)?;
         let (normal_impulse, tangential_impulse) =
             dynamics::project_velocity(&self.model, &mut self.state)?;
@@ -1307,7 +1334,7 @@ impl Simulation {
         Ok(true)
     }
 
-    /// The most urgent inconsistency of the current modes, if any.
+    /// The first inconsistency of the current modes (by finger), if any.
     fn mode_violation(&mut self) -> Result<Option<(usize, ContactMode, ModeReason)>, SimError> {
         let s = self.snapshot()?;
         let e = &s.evaluation;

@@ -376,3 +376,50 @@ fn the_noisy_receiver_is_reproducible_by_its_seed() {
     sc.receiver.seed = 2;
     assert_ne!(a, times(&sc));
 }
+
+#[test]
+fn time_events_at_the_start_time_are_applied_then() {
+    // A receiver in contact from t = 0 and a transfer starting then too.
+    let mut sc = Scenario::default();
+    sc.timeline.receiver_contact = 0.0;
+    sc.timeline.transfer_start = 0.0;
+    sc.timeline.end = 0.5;
+    let (_, report, _) = run(&sc);
+    let first = |pick: &dyn Fn(&EventKind) -> bool| {
+        report.events.iter().find(|e| pick(&e.kind)).map(|e| e.time)
+    };
+    assert_eq!(
+        first(&|k| matches!(k, EventKind::Contact { finger: 2, .. })),
+        Some(0.0)
+    );
+    assert_eq!(
+        first(&|k| matches!(
+            k,
+            EventKind::Phase(PhaseChange::Giver(GiverPhase::Following))
+        )),
+        Some(0.0)
+    );
+}
+
+/// Counts the recorded instants.
+struct Instants(Vec<f64>);
+
+impl Observer for Instants {
+    fn sample(&mut self, s: &Sample) {
+        self.0.push(s.state.time);
+    }
+}
+
+#[test]
+fn a_run_resumed_in_segments_records_each_instant_once() {
+    let mut sc = Scenario::default();
+    sc.timeline.end = 0.3;
+    sc.simulation.record_interval = 0.01;
+    let mut sim = sc.build().expect("valid");
+    let mut rec = Instants(Vec::new());
+    sim.run(&mut rec);
+    sim.options.end_time = 0.6;
+    sim.run(&mut rec);
+    assert_eq!(rec.0.len(), 61, "{:?}", rec.0);
+    assert!(rec.0.windows(2).all(|w| w[1] > w[0]));
+}
