@@ -2,7 +2,7 @@
 
 use crate::record::Row;
 use handover::analysis::{self, Outcome};
-use handover::control::{HandMeasurement, HandMode};
+use handover::control::HandMode;
 use handover::model::FINGERS;
 use handover::scenario::Scenario;
 use handover::sim::{Event, EventKind, ModeReason, Report, Simulation, Termination};
@@ -68,15 +68,6 @@ pub struct Summary {
     pub scenario: Scenario,
 }
 
-fn measurement(sim: &Simulation, hand: usize) -> HandMeasurement {
-    let s = &sim.state;
-    HandMeasurement {
-        time: s.time,
-        angles: [s.joint_angles(2 * hand), s.joint_angles(2 * hand + 1)],
-        rates: [s.joint_rates(2 * hand), s.joint_rates(2 * hand + 1)],
-    }
-}
-
 /// The time of the first event that `pick` accepts.
 pub fn first_event(events: &[Event], pick: impl Fn(&EventKind) -> bool) -> Option<f64> {
     events.iter().find(|e| pick(&e.kind)).map(|e| e.time)
@@ -99,7 +90,8 @@ impl Summary {
             Termination::Failed(e) => ("failed", Some(format!("the simulation failed: {e}"))),
         };
         let failed = error.is_some();
-        let estimate = |hand: usize| sim.hands[hand].mass_estimate(&measurement(sim, hand).angles);
+        let estimate =
+            |hand: usize| sim.hands[hand].mass_estimate(&sim.state.hand_measurement(hand).angles);
         let giver_grasping = matches!(sim.hands[0].mode, HandMode::Grasp);
         let mut max_angle = [None::<f64>; FINGERS];
         for row in rows {

@@ -16,7 +16,7 @@
 //! can be read off.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
-use handover::control::{GraspController, HandMeasurement};
+use handover::control::GraspController;
 use handover::dynamics::{self, DynamicsError, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
 use handover::model::{Model, DOF, FINGERS, OBJECT};
@@ -37,15 +37,6 @@ struct Grasp {
     hands: [GraspController; 2],
 }
 
-fn measure(state: &State, hand: usize) -> HandMeasurement {
-    let (a, b) = (2 * hand, 2 * hand + 1);
-    HandMeasurement {
-        time: state.time,
-        angles: [state.joint_angles(a), state.joint_angles(b)],
-        rates: [state.joint_rates(a), state.joint_rates(b)],
-    }
-}
-
 fn grasp() -> Grasp {
     let mut sim = Scenario::default()
         .build()
@@ -61,9 +52,11 @@ fn grasp() -> Grasp {
     // Both hands take hold as their strategies do: the giver with its grip and estimator, the
     // receiver with its initial grip.
     let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &measure(&state, 0));
+    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
     let mut receiver = sim.receiver.expect("the default scenario has a receiver");
-    receiver.strategy.touch(&mut hands[1], &measure(&state, 1));
+    receiver
+        .strategy
+        .touch(&mut hands[1], &state.hand_measurement(1));
     Grasp {
         model,
         state,
@@ -73,8 +66,8 @@ fn grasp() -> Grasp {
 
 fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
     let u = [
-        hands[0].update(&measure(state, 0)),
-        hands[1].update(&measure(state, 1)),
+        hands[0].update(&state.hand_measurement(0)),
+        hands[1].update(&state.hand_measurement(1)),
     ];
     [
         u[0].torques[0],
@@ -96,7 +89,7 @@ fn vector_field(
     s.time = t;
     s.position = y.fixed_rows::<DOF>(0).into_owned();
     s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
-    let m = [measure(&s, 0), measure(&s, 1)];
+    let m = [s.hand_measurement(0), s.hand_measurement(1)];
     let u = [g.hands[0].update(&m[0]), g.hands[1].update(&m[1])];
     let tau = [
         u[0].torques[0],
@@ -163,7 +156,7 @@ fn bench_grasp(c: &mut Criterion) {
         })
     });
 
-    let m = measure(&g.state, 0);
+    let m = g.state.hand_measurement(0);
     group.bench_function("controller_update", |b| {
         b.iter(|| black_box(&g.hands[0]).update(black_box(&m)))
     });

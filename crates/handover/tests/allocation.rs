@@ -12,7 +12,7 @@
 //! Run with `--nocapture` to see the counts.
 
 use allocation_counter::{measure, AllocationInfo};
-use handover::control::{GraspController, HandMeasurement, HandMode};
+use handover::control::{GraspController, HandMode};
 use handover::dynamics::{self, DynamicsError, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
 use handover::model::{Model, DOF, FINGERS};
@@ -29,15 +29,6 @@ struct Grasp {
     model: Model,
     state: State,
     hands: [GraspController; 2],
-}
-
-fn hand_measurement(state: &State, hand: usize) -> HandMeasurement {
-    let (a, b) = (2 * hand, 2 * hand + 1);
-    HandMeasurement {
-        time: state.time,
-        angles: [state.joint_angles(a), state.joint_angles(b)],
-        rates: [state.joint_rates(a), state.joint_rates(b)],
-    }
 }
 
 fn grasp() -> Grasp {
@@ -58,11 +49,11 @@ fn grasp() -> Grasp {
     }
     dynamics::project_velocity(&model, &mut state).expect("the grasp's rows are independent");
     let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &hand_measurement(&state, 0));
+    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
     let mut receiver = sim.receiver.expect("the default scenario has a receiver");
     receiver
         .strategy
-        .touch(&mut hands[1], &hand_measurement(&state, 1));
+        .touch(&mut hands[1], &state.hand_measurement(1));
     Grasp {
         model,
         state,
@@ -72,8 +63,8 @@ fn grasp() -> Grasp {
 
 fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
     let u = [
-        hands[0].update(&hand_measurement(state, 0)),
-        hands[1].update(&hand_measurement(state, 1)),
+        hands[0].update(&state.hand_measurement(0)),
+        hands[1].update(&state.hand_measurement(1)),
     ];
     [
         u[0].torques[0],
@@ -180,7 +171,7 @@ fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
 #[test]
 fn controller_update_does_not_allocate_in_any_mode() {
     let g = grasp();
-    let m = [0, 1].map(|h| hand_measurement(&g.state, h));
+    let m = [0, 1].map(|h| g.state.hand_measurement(h));
     let mut opened = g.hands[0];
     opened.open(&m[0]);
     let mut idle = g.hands[1];

@@ -24,7 +24,7 @@
 #![allow(clippy::unwrap_used)]
 
 use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
-use handover::control::{GraspController, GraspGains, GripLaw, HandMeasurement, LoadLaw};
+use handover::control::{GraspController, GraspGains, GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
 use handover::model::{face_of, Elbow, Face, Friction, Model, FINGERS, OBJECT};
 use handover::placement::Placement;
@@ -179,15 +179,6 @@ fn start(sc: &Scenario, rec: &mut Recorder) -> Simulation {
     sim
 }
 
-fn measure(state: &State, hand: usize) -> HandMeasurement {
-    let (a, b) = (2 * hand, 2 * hand + 1);
-    HandMeasurement {
-        time: state.time,
-        angles: [state.joint_angles(a), state.joint_angles(b)],
-        rates: [state.joint_rates(a), state.joint_rates(b)],
-    }
-}
-
 /// A copy of `sim` run on (unrecorded) to `t`.
 fn run_until(sim: &Simulation, t: f64) -> Simulation {
     let mut s = sim.clone();
@@ -314,7 +305,7 @@ fn separation_run() -> SeparationRun {
     let report = sim.run(&mut rec);
     assert_eq!(report.termination, Termination::EndTime);
     let opened = sim.state.time;
-    let m = measure(&sim.state, 0);
+    let m = sim.state.hand_measurement(0);
     sim.hands[0].open(&m);
     sim.options.end_time = opened + 1.0;
     let report = sim.run(&mut rec);
@@ -997,7 +988,7 @@ fn opening_the_hand_between_run_segments_separates_its_contacts_at_once() {
     sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 0.5;
     sim.run(&mut rec);
-    let m = measure(&sim.state, 0);
+    let m = sim.state.hand_measurement(0);
     sim.hands[0].open(&m);
     sim.options.end_time = 0.6;
     let mut rec = Recorder::default();
