@@ -16,66 +16,18 @@
 //! can be read off.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
-use handover::control::GraspController;
 use handover::dynamics::{self, DynamicsError, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
-use handover::model::{Model, DOF, FINGERS, OBJECT};
-use handover::placement::{
-    placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
-};
+use handover::model::{DOF, FINGERS, OBJECT};
 use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Simulation, Vector, N};
 use handover::state::State;
-use nalgebra::Vector3;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-/// The four-finger grasp: model, state and both hands' controllers holding the object.
-struct Grasp {
-    model: Model,
-    state: State,
-    hands: [GraspController; 2],
-}
-
-fn grasp() -> Grasp {
-    let mut sim = Scenario::default()
-        .build()
-        .expect("the default scenario builds");
-    let model = sim.model;
-    let state = placed_state(
-        &model,
-        &Vector3::from(DEFAULT_OBJECT_POSE),
-        &TABLE_II_PLACEMENTS.map(Some),
-        &table_ii_joints(),
-    )
-    .expect("Table II's placements are reachable");
-    // Both hands take hold as their strategies do: the giver with its grip and estimator, the
-    // receiver with its initial grip.
-    let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
-    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
-    receiver
-        .strategy
-        .touch(&mut hands[1], &state.hand_measurement(1));
-    Grasp {
-        model,
-        state,
-        hands,
-    }
-}
-
-fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
-    let u = [
-        hands[0].update(&state.hand_measurement(0)),
-        hands[1].update(&state.hand_measurement(1)),
-    ];
-    [
-        u[0].torques[0],
-        u[0].torques[1],
-        u[1].torques[0],
-        u[1].torques[1],
-    ]
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{grasp, torques, Grasp};
 
 /// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures]; the
 /// dynamics are written into the scratch evaluation `e`, as the simulation does.
@@ -132,7 +84,7 @@ fn tolerance() -> Tolerance<N> {
 }
 
 fn bench_grasp(c: &mut Criterion) {
-    let g = grasp();
+    let g = grasp(false);
     let tau = torques(&g.hands, &g.state);
     let mut group = c.benchmark_group("grasp");
     group
@@ -187,7 +139,7 @@ fn bench_grasp(c: &mut Criterion) {
 
 /// The stages of one evaluation, each for all four fingers.
 fn bench_parts(c: &mut Criterion) {
-    let g = grasp();
+    let g = grasp(false);
     let x = g.state.position;
     let v = g.state.velocity;
     let (kin, dynm, _) = dynamics::kinematics_stage(&g.model, &x, &v);

@@ -12,67 +12,15 @@
 //! Run with `--nocapture` to see the counts.
 
 use allocation_counter::{measure, AllocationInfo};
-use handover::control::{GraspController, HandMode};
+use handover::control::HandMode;
 use handover::dynamics::{self, DynamicsError, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
-use handover::model::{Model, DOF, FINGERS};
-use handover::placement::{
-    placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
-};
+use handover::model::{DOF, FINGERS};
 use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Report, Simulation, Termination, Vector};
-use handover::state::State;
-use nalgebra::Vector3;
 
-/// The four-finger grasp: model, state and both hands' controllers holding the object.
-struct Grasp {
-    model: Model,
-    state: State,
-    hands: [GraspController; 2],
-}
-
-fn grasp() -> Grasp {
-    let mut sim = Scenario::default()
-        .build()
-        .expect("the default scenario builds");
-    let model = sim.model;
-    let mut state = placed_state(
-        &model,
-        &Vector3::from(DEFAULT_OBJECT_POSE),
-        &TABLE_II_PLACEMENTS.map(Some),
-        &table_ii_joints(),
-    )
-    .expect("Table II's placements are reachable");
-    // Some motion, so that no velocity-dependent term is trivially zero.
-    for k in 0..DOF {
-        state.velocity[k] = 0.01 * (k as f64 - 7.0);
-    }
-    dynamics::project_velocity(&model, &mut state).expect("the grasp's rows are independent");
-    let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
-    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
-    receiver
-        .strategy
-        .touch(&mut hands[1], &state.hand_measurement(1));
-    Grasp {
-        model,
-        state,
-        hands,
-    }
-}
-
-fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
-    let u = [
-        hands[0].update(&state.hand_measurement(0)),
-        hands[1].update(&state.hand_measurement(1)),
-    ];
-    [
-        u[0].torques[0],
-        u[0].torques[1],
-        u[1].torques[0],
-        u[1].torques[1],
-    ]
-}
+mod common;
+use common::{grasp, torques, Grasp};
 
 /// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures].
 fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> {
@@ -101,7 +49,7 @@ fn report(what: &str, info: &AllocationInfo) {
 
 #[test]
 fn one_dynamics_evaluation_does_not_allocate() {
-    let g = grasp();
+    let g = grasp(true);
     let tau = torques(&g.hands, &g.state);
     let mut result = None;
     let info = measure(|| result = Some(dynamics::evaluate(&g.model, &g.state, &tau)));
@@ -128,7 +76,7 @@ fn one_dynamics_evaluation_does_not_allocate() {
 
 #[test]
 fn projection_does_not_allocate() {
-    let g = grasp();
+    let g = grasp(true);
     let mut state = g.state;
     state.position[DOF - 1] += 1e-7;
     let mut result = None;
@@ -141,7 +89,7 @@ fn projection_does_not_allocate() {
 
 #[test]
 fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
-    let g = grasp();
+    let g = grasp(true);
     let mut y0 = Vector::zeros();
     y0.fixed_rows_mut::<DOF>(0).copy_from(&g.state.position);
     y0.fixed_rows_mut::<DOF>(DOF).copy_from(&g.state.velocity);
@@ -170,7 +118,7 @@ fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
 
 #[test]
 fn controller_update_does_not_allocate_in_any_mode() {
-    let g = grasp();
+    let g = grasp(true);
     let m = [0, 1].map(|h| g.state.hand_measurement(h));
     let mut opened = g.hands[0];
     opened.open(&m[0]);

@@ -1,0 +1,69 @@
+//! The four-finger grasp shared by the allocation tests and the benchmarks: the paper's model,
+//! Table II's placements on the consistent pose, both hands holding the object as their
+//! strategies take hold (the giver with its grip and estimator, the receiver with its initial
+//! grip).
+#![allow(dead_code)] // each user takes what it needs
+
+use handover::control::GraspController;
+use handover::model::{Model, DOF, FINGERS};
+use handover::placement::{
+    placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
+};
+use handover::scenario::Scenario;
+use handover::state::State;
+use nalgebra::Vector3;
+
+/// Model, state and both hands' controllers.
+pub struct Grasp {
+    pub model: Model,
+    pub state: State,
+    pub hands: [GraspController; 2],
+}
+
+/// The grasp at rest, or (`moving`) with a consistent velocity so that no velocity-dependent
+/// term is trivially zero.
+pub fn grasp(moving: bool) -> Grasp {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    let model = sim.model;
+    let mut state = placed_state(
+        &model,
+        &Vector3::from(DEFAULT_OBJECT_POSE),
+        &TABLE_II_PLACEMENTS.map(Some),
+        &table_ii_joints(),
+    )
+    .expect("Table II's placements are reachable");
+    if moving {
+        for k in 0..DOF {
+            state.velocity[k] = 0.01 * (k as f64 - 7.0);
+        }
+        handover::dynamics::project_velocity(&model, &mut state)
+            .expect("the grasp's rows are independent");
+    }
+    let mut hands = sim.hands;
+    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
+    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
+    receiver
+        .strategy
+        .touch(&mut hands[1], &state.hand_measurement(1));
+    Grasp {
+        model,
+        state,
+        hands,
+    }
+}
+
+/// Both controllers' torques at `state`, by finger.
+pub fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
+    let u = [
+        hands[0].update(&state.hand_measurement(0)),
+        hands[1].update(&state.hand_measurement(1)),
+    ];
+    [
+        u[0].torques[0],
+        u[0].torques[1],
+        u[1].torques[0],
+        u[1].torques[1],
+    ]
+}
