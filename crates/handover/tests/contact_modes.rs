@@ -24,7 +24,7 @@
 #![allow(clippy::unwrap_used)]
 
 use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
-use handover::control::{GraspController, GraspGains, GripLaw, LoadLaw};
+use handover::control::{GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
 use handover::model::{face_of, Elbow, Face, Friction, Model, FINGERS, OBJECT};
 use handover::placement::Placement;
@@ -34,10 +34,12 @@ use handover::sim::{
     Event, EventKind, ModeReason, Observer, Options, Report, Sample, Simulation, Termination,
 };
 use handover::state::{ContactMode, Coordinates, SlipDirection, State};
-use handover::strategy::{Giver, GiverParams, GiverStrategyKind};
+use handover::strategy::GiverStrategyKind;
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
+
+mod common;
 
 // ---------------------------------------------------------------------------------------------
 // Recording
@@ -356,26 +358,8 @@ fn impact_setup(
     for k in 0..3 {
         state.velocity[OBJECT + k] = object_velocity[k];
     }
-    let gains = GraspGains {
-        damping: 0.001,
-        tangential_gain: 0.001,
-        estimator_gain: 0.1,
-    };
-    let hands = [
-        GraspController::new([model.fingers[0], model.fingers[1]], model.gravity, gains),
-        GraspController::new([model.fingers[2], model.fingers[3]], model.gravity, gains),
-    ];
-    let giver = Giver::new(GiverParams {
-        kind: GiverStrategyKind::Hold,
-        grip_force: 0.0,
-        initial_estimate: 0.0,
-        grip_slope: 0.0,
-        final_grip: 0.0,
-        transfer_start: f64::INFINITY,
-        transfer_duration: 1.0,
-        release_load: 0.0,
-        release_grip: 0.0,
-    });
+    let hands = common::paper_hands(&model);
+    let giver = common::holding_giver();
     let options = Options {
         end_time: 0.04,
         record_interval: Some(1e-5),

@@ -8,7 +8,6 @@
 //! written in this file, or a closed-form static balance.
 #![allow(clippy::unwrap_used)]
 
-use handover::control::{GraspController, GraspGains};
 use handover::dynamics::{self, contact_frame, ContactFrame, DynamicsError, Row};
 use handover::integrate::{dopri5_step, step_factor, Tolerance};
 use handover::model::{face_of, Elbow, Face, Finger, Model, DOF, FINGERS, JOINTS, OBJECT};
@@ -18,10 +17,11 @@ use handover::placement::{
 };
 use handover::sim::{EventKind, Observer, Options, Sample, Simulation, Termination};
 use handover::state::{ContactMode, State};
-use handover::strategy::{Giver, GiverParams, GiverStrategyKind};
 use nalgebra::{Matrix3, SVector, Vector2, Vector3, Vector6};
 use proptest::prelude::*;
 use std::f64::consts::{PI, TAU};
+
+mod common;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -999,27 +999,9 @@ fn object_falls_freely_when_all_contacts_open() {
         Vector3::new(0.004, 0.05, 0.02),
     );
     let state = free_object_state(p0, v0, spread_giver());
-    let gains = GraspGains {
-        damping: 0.001,
-        tangential_gain: 0.001,
-        estimator_gain: 0.1,
-    };
-    let hands = [
-        GraspController::new([model.fingers[0], model.fingers[1]], model.gravity, gains),
-        GraspController::new([model.fingers[2], model.fingers[3]], model.gravity, gains),
-    ];
+    let hands = common::paper_hands(&model);
     // Holding with no grip and no load term: the giver's fingers only compensate their weight.
-    let giver = Giver::new(GiverParams {
-        kind: GiverStrategyKind::Hold,
-        grip_force: 0.0,
-        initial_estimate: 0.0,
-        grip_slope: 0.0,
-        final_grip: 0.0,
-        transfer_start: f64::INFINITY,
-        transfer_duration: 1.0,
-        release_load: 0.0,
-        release_grip: 0.0,
-    });
+    let giver = common::holding_giver();
     let options = Options {
         end_time: 0.2,
         record_interval: Some(1e-3),

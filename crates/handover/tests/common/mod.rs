@@ -67,3 +67,33 @@ pub fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FI
         u[1].torques[1],
     ]
 }
+
+/// Both hands' controllers with the paper's gains, idle until a strategy takes hold.
+pub fn paper_hands(model: &Model) -> [GraspController; 2] {
+    let gains = handover::control::GraspGains {
+        damping: 0.001,
+        tangential_gain: 0.001,
+        estimator_gain: 0.1,
+    };
+    [
+        GraspController::new([model.fingers[0], model.fingers[1]], model.gravity, gains),
+        GraspController::new([model.fingers[2], model.fingers[3]], model.gravity, gains),
+    ]
+}
+
+/// A giver that only holds, with no grip and no load term: its fingers just compensate their
+/// own weight.
+pub fn holding_giver() -> handover::strategy::Giver {
+    use handover::strategy::{Giver, GiverParams, GiverStrategyKind};
+    Giver::new(GiverParams {
+        kind: GiverStrategyKind::Hold,
+        grip_force: 0.0,
+        initial_estimate: 0.0,
+        grip_slope: 0.0,
+        final_grip: 0.0,
+        transfer_start: f64::INFINITY,
+        transfer_duration: 1.0,
+        release_load: 0.0,
+        release_grip: 0.0,
+    })
+}
