@@ -27,6 +27,9 @@ pub enum Command {
     /// Run many simulations of a base scenario with keys varied (grid or random), in parallel,
     /// streamed to results.csv; resumable; with outcome maps.
     Sweep(SweepArgs),
+    /// Merge the shards of a sweep (`sweep --shard K/N`) into the outputs of the whole sweep,
+    /// after checking that each shard is there once, complete and of the same sweep.
+    SweepMerge(SweepMergeArgs),
 }
 
 /// Arguments of `sweep`.
@@ -38,12 +41,47 @@ pub struct SweepArgs {
     /// Output directory [default: handover-out/<sweep name>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Worker threads [default: all cores].
+    /// Worker threads [default: SLURM_CPUS_PER_TASK when set, else all cores].
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
-    /// Continue an interrupted sweep: skip the runs already in results.csv.
+    /// Continue an interrupted sweep (or shard): skip the runs already in results.csv; refuse
+    /// a results.csv of another sweep.
     #[arg(long)]
     pub resume: bool,
+    /// Skip the maps (PNG and SVG).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Run only shard K of N: the samples i with i mod N = K - 1, into their own directory
+    /// [default: handover-out/<sweep name>/shard-K-of-N]. `auto`: K and N of a SLURM job-array
+    /// task (SLURM_ARRAY_TASK_ID relative to SLURM_ARRAY_TASK_MIN, SLURM_ARRAY_TASK_COUNT).
+    #[arg(long, value_name = "K/N|auto")]
+    pub shard: Option<String>,
+    /// Refuse sweeps of more samples than this [default: 1000000]; `1e7` is accepted.
+    #[arg(long, value_name = "N", value_parser = parse_count)]
+    pub max_samples: Option<usize>,
+}
+
+/// A count: a whole number, also written as `1e7`.
+fn parse_count(text: &str) -> Result<usize, String> {
+    let expected = || format!("`{text}`: expected a whole number ≥ 1, such as 5000000 or 5e6");
+    if let Ok(n) = text.parse::<usize>() {
+        return if n >= 1 { Ok(n) } else { Err(expected()) };
+    }
+    match text.parse::<f64>() {
+        Ok(x) if x >= 1.0 && x.fract() == 0.0 && x < 1.8e19 => Ok(x as usize),
+        _ => Err(expected()),
+    }
+}
+
+/// Arguments of `sweep-merge`.
+#[derive(Debug, Args)]
+pub struct SweepMergeArgs {
+    /// The shards' output directories (each with manifest.json and results.csv).
+    #[arg(value_name = "DIR", required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Where to write the merged sweep.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
     /// Skip the maps (PNG and SVG).
     #[arg(long)]
     pub no_plots: bool,

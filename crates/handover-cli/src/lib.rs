@@ -6,7 +6,8 @@
 //! - [`record`]: the observer that records a run;
 //! - [`summary`]: the result of a run (`summary.json`, the screen summary);
 //! - [`output`]: the output files, one format per file behind the [`output::Output`] trait;
-//! - [`run`], [`check`], [`sweep`] (with its maps in [`sweep_map`]): the subcommands.
+//! - [`run`], [`check`], [`sweep`] (with `sweep-merge`; its maps in [`sweep_map`]): the
+//!   subcommands.
 
 pub mod check;
 pub mod cli;
@@ -28,30 +29,8 @@ pub fn execute(cli: &Cli) -> Result<(), CliError> {
     match &cli.command {
         Command::Run(args) => run::run(args),
         Command::Check(args) => check::check(args),
-        Command::Sweep(args) => {
-            let sweep = sweep::Sweep::read(&args.file)?;
-            let out = args
-                .out
-                .clone()
-                .unwrap_or_else(|| std::path::PathBuf::from("handover-out").join(&sweep.name));
-            let options = sweep::SweepOptions {
-                out: out.clone(),
-                jobs: args.jobs.unwrap_or(0),
-                resume: args.resume,
-                no_plots: args.no_plots,
-            };
-            let report = sweep::run_sweep(&sweep, &options)?;
-            print!("{}", report.summary);
-            println!(
-                "{} of {} runs in {:.2} s ({:.1} runs/s); results in {}",
-                report.ran,
-                report.total,
-                report.wall_time,
-                report.ran as f64 / report.wall_time.max(1e-9),
-                out.join("results.csv").display()
-            );
-            Ok(())
-        }
+        Command::Sweep(args) => sweep::sweep_command(args),
+        Command::SweepMerge(args) => sweep::merge_command(args),
         Command::Presets => {
             let width = presets::PRESETS
                 .iter()

@@ -1,0 +1,402 @@
+//! Running a sweep, or one shard of it: each sample a full simulation, in parallel, streamed to
+//! `results.csv` in sample order and flushed after each batch of runs in flight; resumable.
+
+use super::sample::{Sweep, HASH_COLUMN};
+use super::shard::{Manifest, Shard};
+use super::summary::finish;
+use crate::error::CliError;
+use crate::load::load;
+use anyhow::Context;
+use handover::analysis::{outcome, Outcome};
+use handover::sim::{NoObserver, Termination};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::fs::OpenOptions;
+use std::io::{BufReader, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The value as a results column shows it.
+fn value_cell(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) => format!("{f}"),
+        other => other.to_string(),
+    }
+}
+
+/// The result columns after the varied keys.
+pub const RESULT_COLUMNS: [&str; 14] = [
+    "outcome",
+    "error",
+    "giver_release_time [s]",
+    "receiver_cue_time [s]",
+    "settle_time [s]",
+    "giver_mass_estimate [kg]",
+    "receiver_mass_estimate [kg]",
+    "max_force_angle_1 [deg]",
+    "max_force_angle_2 [deg]",
+    "max_force_angle_3 [deg]",
+    "max_force_angle_4 [deg]",
+    "max_constraint_violation [m]",
+    "steps",
+    "end_time [s]",
+];
+
+fn cell(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x}"),
+        _ => String::new(),
+    }
+}
+
+/// Runs sample `index`: its row of `results.csv` and its wall time.
+fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
+    let start = Instant::now();
+    let mut row = vec![index.to_string()];
+    let values = sweep.values(index);
+    row.extend(values.iter().map(value_cell));
+    let result = (|| -> Result<Vec<String>, String> {
+        let sets = sweep.sets(index);
+        let loaded = load(sweep.base.clone(), &sets).map_err(|e| e.to_string())?;
+        let mut sim = loaded.build().map_err(|e| e.to_string())?;
+        sim.options.record_interval = None;
+        let report = sim.run(&mut NoObserver);
+        let error = match &report.termination {
+            Termination::Failed(e) => e.to_string(),
+            _ => String::new(),
+        };
+        let name = outcome(&sim, &report).map_or("error", Outcome::name);
+        // Empty for a finger that never touched (its largest angle stayed exactly zero).
+        let angles = |i: usize| {
+            let a = report.stats.max_force_angle[i];
+            (a > 0.0).then(|| a.to_degrees())
+        };
+        let settle = match report.last_motion {
+            None => Some(0.0),
+            Some(t) if t < report.end_time => Some(t),
+            _ => None,
+        };
+        let estimate = |h: usize| {
+            sim.hands[h].mass_estimate(&[
+                sim.state.joint_angles(2 * h),
+                sim.state.joint_angles(2 * h + 1),
+            ])
+        };
+        Ok(vec![
+            name.to_string(),
+            error,
+            cell(sim.giver.release_time),
+            cell(sim.receiver.and_then(|r| r.strategy.cue_time)),
+            cell(settle),
+            cell(estimate(0)),
+            cell(estimate(1)),
+            cell(angles(0)),
+            cell(angles(1)),
+            cell(angles(2)),
+            cell(angles(3)),
+            cell(Some(report.stats.max_constraint_violation)),
+            report.stats.steps.to_string(),
+            cell(Some(report.end_time)),
+        ])
+    })();
+    match result {
+        Ok(cells) => row.extend(cells),
+        Err(message) => {
+            row.push("error".into());
+            row.push(message.replace('\n', "; "));
+            row.extend(std::iter::repeat_n(String::new(), RESULT_COLUMNS.len() - 2));
+        }
+    }
+    (row, start.elapsed().as_secs_f64())
+}
+
+/// Runs sample `index` of `sweep`: its row of `results.csv` (the sweep's hash last) and its wall
+/// time.
+fn run_row(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
+    let (mut row, wall) = run_sample(sweep, index);
+    row.push(sweep.hash.clone());
+    (row, wall)
+}
+
+fn cannot_resume(path: &Path, message: impl std::fmt::Display) -> CliError {
+    CliError::bad_input(format!(
+        "{}: cannot resume: {message}; start afresh without --resume, or give another --out",
+        path.display()
+    ))
+}
+
+/// How many complete rows `results.csv` already holds for `shard` of `sweep`, after cutting a
+/// partial last line; refuses a file of another sweep or shard, or with more rows than the
+/// shard's samples.
+fn completed_rows(path: &Path, sweep: &Sweep, shard: Shard) -> Result<usize, CliError> {
+    let header = sweep.header();
+    let owned = shard.owned(sweep.count);
+    let mut file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .with_context(|| format!("{}: cannot open to resume", path.display()))?;
+    let mut text = String::new();
+    file.read_to_string(&mut text)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let keep = text.rfind('\n').map_or(0, |p| p + 1);
+    if keep < text.len() {
+        file.set_len(keep as u64)
+            .with_context(|| format!("{}: cannot cut its partial last line", path.display()))?;
+    }
+    file.seek(SeekFrom::Start(0)).context("seek")?;
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(BufReader::new(&file).take(keep as u64));
+    let found: Vec<String> = reader
+        .headers()
+        .map_err(|e| cannot_resume(path, e))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if found != header {
+        return Err(cannot_resume(
+            path,
+            format!(
+                "its columns are not this sweep's (expected {})",
+                header.join(",")
+            ),
+        ));
+    }
+    let hash_col = header.len() - 1;
+    let mut n = 0usize;
+    for record in reader.records() {
+        let record = record.map_err(|e| cannot_resume(path, e))?;
+        if n >= owned {
+            return Err(cannot_resume(
+                path,
+                format!(
+                    "it holds more rows than the {owned} samples of {}",
+                    what(sweep, shard)
+                ),
+            ));
+        }
+        let row_hash = record.get(hash_col).unwrap_or("");
+        if row_hash != sweep.hash {
+            return Err(cannot_resume(
+                path,
+                format!(
+                    "row {} is of another sweep ({HASH_COLUMN} {row_hash}; {} is now {}): the sweep file or its base scenario changed",
+                    n + 1,
+                    sweep.file.display(),
+                    sweep.hash
+                ),
+            ));
+        }
+        let expected = shard.sample(n);
+        if record.get(0) != Some(expected.to_string().as_str()) {
+            return Err(cannot_resume(
+                path,
+                format!(
+                    "row {} is sample {}, expected {expected}",
+                    n + 1,
+                    record.get(0).unwrap_or("")
+                ),
+            ));
+        }
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// `sweep NAME` or `shard K/N of sweep NAME`.
+fn what(sweep: &Sweep, shard: Shard) -> String {
+    if shard == Shard::WHOLE {
+        format!("sweep {}", sweep.name)
+    } else {
+        format!("shard {} of sweep {}", shard.text(), sweep.name)
+    }
+}
+
+/// A duration as a person reads it.
+pub fn duration_text(seconds: f64) -> String {
+    if seconds < 120.0 {
+        format!("{seconds:.1} s")
+    } else if seconds < 7200.0 {
+        format!("{:.1} min", seconds / 60.0)
+    } else if seconds < 172_800.0 {
+        format!("{:.1} h", seconds / 3600.0)
+    } else {
+        format!("{:.1} days", seconds / 86_400.0)
+    }
+}
+
+/// Options of a sweep run.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Worker threads (0: all cores).
+    pub jobs: usize,
+    /// Continue an interrupted sweep.
+    pub resume: bool,
+    /// Skip the maps.
+    pub no_plots: bool,
+    /// The shard to run ([`Shard::WHOLE`]: the whole sweep).
+    pub shard: Shard,
+}
+
+/// What a finished sweep (or shard) reports.
+#[derive(Debug, Clone)]
+pub struct SweepReport {
+    /// Samples run now (not counting those resumed past).
+    pub ran: usize,
+    /// Samples of this shard (of the sweep when whole).
+    pub owned: usize,
+    /// Samples of the whole sweep.
+    pub total: usize,
+    /// Wall time of this invocation [s].
+    pub wall_time: f64,
+    /// The text summary (a whole sweep; a shard's is written by the merge).
+    pub summary: Option<String>,
+}
+
+/// Runs the sweep, or one shard of it, streaming rows to `results.csv` (flushed after each
+/// batch of runs in flight) beside its `manifest.json`; a whole sweep then writes its summary
+/// and maps ([`finish`]).
+pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, CliError> {
+    let shard = options.shard;
+    std::fs::create_dir_all(&options.out).with_context(|| {
+        format!(
+            "{}: cannot create the output directory",
+            options.out.display()
+        )
+    })?;
+    let results = options.out.join("results.csv");
+    let timings = options.out.join("timings.csv");
+    let owned = shard.owned(sweep.count);
+    let done = if options.resume && results.exists() {
+        if let Ok(before) = Manifest::read(&options.out) {
+            if before.sweep_hash != sweep.hash {
+                return Err(cannot_resume(
+                    &options.out,
+                    format!(
+                        "it holds sweep {} with hash {}, and {} is now sweep {} with hash {}: the sweep file or its base scenario changed",
+                        before.sweep,
+                        before.sweep_hash,
+                        sweep.file.display(),
+                        sweep.name,
+                        sweep.hash
+                    ),
+                ));
+            }
+            if before.shard != shard {
+                return Err(cannot_resume(
+                    &options.out,
+                    format!(
+                        "it holds shard {}, not shard {}",
+                        before.shard.text(),
+                        shard.text()
+                    ),
+                ));
+            }
+        }
+        completed_rows(&results, sweep, shard)?
+    } else {
+        0
+    };
+    Manifest::new(sweep, shard).write(&options.out)?;
+    if done == 0 {
+        let mut w = csv::Writer::from_path(&results)
+            .with_context(|| format!("{}: cannot create", results.display()))?;
+        w.write_record(sweep.header()).context("write header")?;
+        w.flush().context("flush")?;
+        std::fs::write(&timings, "sample,wall_time [s]\n")
+            .with_context(|| format!("{}: cannot create", timings.display()))?;
+    }
+    let out = OpenOptions::new()
+        .append(true)
+        .open(&results)
+        .with_context(|| format!("{}: cannot append", results.display()))?;
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(out);
+    let mut timing = OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(&timings)
+        .with_context(|| format!("{}: cannot append", timings.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs)
+        .build()
+        .context("thread pool")?;
+    let threads = pool.current_num_threads();
+    let mut opening = format!("{}: {} samples", sweep.name, sweep.count_text());
+    if shard != Shard::WHOLE {
+        opening.push_str(&format!(
+            "; shard {}: {owned} of them (the samples i with i mod {} = {})",
+            shard.text(),
+            shard.count,
+            shard.index - 1
+        ));
+    }
+    if done > 0 {
+        opening.push_str(&format!("; {done} done before, {} to run", owned - done));
+    }
+    let plural = if threads == 1 { "" } else { "s" };
+    eprintln!("{opening}; {threads} thread{plural}");
+    let progress = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        ProgressBar::with_draw_target(Some(owned as u64), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs  {per_sec}  {elapsed_precise} elapsed, {eta} left",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    progress.set_position(done as u64);
+    let start = Instant::now();
+    let mut next = done;
+    while next < owned {
+        // A first batch of one run per thread times the runs; then larger batches.
+        let batch = if next == done { threads } else { 4 * threads };
+        let end = (next + batch).min(owned);
+        let rows: Vec<(Vec<String>, f64)> = pool.install(|| {
+            (next..end)
+                .into_par_iter()
+                .map(|j| run_row(sweep, shard.sample(j)))
+                .collect()
+        });
+        for (row, wall) in &rows {
+            writer.write_record(row).context("write results.csv")?;
+            writeln!(timing, "{},{wall}", row[0]).context("write timings.csv")?;
+        }
+        writer.flush().context("flush results.csv")?;
+        timing.flush().context("flush timings.csv")?;
+        if next == done && end < owned {
+            let per_run = start.elapsed().as_secs_f64() / (end - next) as f64;
+            progress.suspend(|| {
+                eprintln!(
+                    "estimated {} for the {} runs left (from the first {})",
+                    duration_text(per_run * (owned - end) as f64),
+                    owned - end,
+                    end - next
+                )
+            });
+        }
+        progress.inc((end - next) as u64);
+        next = end;
+    }
+    progress.finish_and_clear();
+    drop(writer);
+    let summary = if shard == Shard::WHOLE {
+        Some(finish(sweep, &options.out, options.no_plots)?)
+    } else {
+        None
+    };
+    Ok(SweepReport {
+        ran: owned - done,
+        owned,
+        total: sweep.count,
+        wall_time: start.elapsed().as_secs_f64(),
+        summary,
+    })
+}
