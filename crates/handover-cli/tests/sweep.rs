@@ -315,6 +315,7 @@ fn in_dir(dir: &Path) -> Command {
         "SLURM_ARRAY_TASK_MIN",
         "SLURM_ARRAY_TASK_COUNT",
         "SLURM_ARRAY_TASK_STEP",
+        "SLURM_ARRAY_TASK_MAX",
         "SLURM_CPUS_PER_TASK",
     ] {
         c.env_remove(v);
@@ -409,6 +410,7 @@ fn shard_auto_takes_the_slurm_array_task() {
         .args(["sweep", "small.toml", "--shard", "auto", "--no-plots"])
         .env("SLURM_ARRAY_TASK_ID", "12")
         .env("SLURM_ARRAY_TASK_MIN", "10")
+        .env("SLURM_ARRAY_TASK_MAX", "13")
         .env("SLURM_ARRAY_TASK_COUNT", "4")
         .env("SLURM_CPUS_PER_TASK", "1")
         .assert()

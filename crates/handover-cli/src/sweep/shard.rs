@@ -46,8 +46,9 @@ impl Shard {
     }
 
     /// K and N of a SLURM job-array task: K = (SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN) /
-    /// SLURM_ARRAY_TASK_STEP + 1 (the step 1 when unset), N = SLURM_ARRAY_TASK_COUNT. `var`
-    /// reads an environment variable.
+    /// SLURM_ARRAY_TASK_STEP + 1 (the step 1 when unset), N = SLURM_ARRAY_TASK_COUNT; an array
+    /// that is not one range (SLURM_ARRAY_TASK_MAX, when set, tells) is refused. `var` reads an
+    /// environment variable.
     pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
         let get = |name: &str| -> Result<usize, String> {
             let text = var(name).ok_or_else(|| {
@@ -68,9 +69,18 @@ impl Shard {
             format!("--shard auto: SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}")
         })?;
         let index = offset / step + 1;
-        if count == 0 || offset % step != 0 || index > count {
+        // An array of a list of tasks (--array=3,7) is not one range: its tasks would not be
+        // shards 1..N of one split.
+        let one_range = match var("SLURM_ARRAY_TASK_MAX") {
+            Some(_) => {
+                let max = get("SLURM_ARRAY_TASK_MAX")?;
+                max >= min && (max - min) % step == 0 && (max - min) / step + 1 == count
+            }
+            None => true,
+        };
+        if count == 0 || offset % step != 0 || index > count || !one_range {
             return Err(format!(
-                "--shard auto: task {id} of an array from {min} with step {step} and {count} tasks is not one of tasks 1..{count}: the array must be one range (--array=1-N)"
+                "--shard auto: task {id} of an array from {min} with step {step} and {count} tasks is not one of tasks 1..{count}: the array must be one range (--array=1-N); to rerun some shards, give --shard K/N"
             ));
         }
         Ok(Shard { index, count })
@@ -284,6 +294,13 @@ mod tests {
             ("SLURM_ARRAY_TASK_STEP", "2"),
         ]));
         assert_eq!(s, Ok(Shard { index: 3, count: 3 }));
+        let list = Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_MAX", "7"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ]));
+        assert!(list.unwrap_err().contains("one range"));
         let missing = Shard::from_slurm(env(&[("SLURM_ARRAY_TASK_ID", "1")]));
         assert!(missing.unwrap_err().contains("SLURM_ARRAY_TASK_MIN"));
         let outside = Shard::from_slurm(env(&[
