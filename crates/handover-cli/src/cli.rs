@@ -44,7 +44,7 @@ pub struct SweepArgs {
     /// Continue an interrupted sweep: skip the runs already in results.csv.
     #[arg(long)]
     pub resume: bool,
-    /// Skip the maps (PNG and SVG).
+    /// Skip the maps (PNG and SVG) and report.html.
     #[arg(long)]
     pub no_plots: bool,
 }
@@ -74,9 +74,12 @@ pub struct RunArgs {
     /// Output directory [default: handover-out/<scenario name>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Skip the plots (PNG and SVG).
+    /// Skip the plots (PNG and SVG), the poses figure and report.html.
     #[arg(long)]
     pub no_plots: bool,
+    /// Skip report.html (the animated, self-contained page of the run).
+    #[arg(long)]
+    pub no_report: bool,
 }
 
 /// Arguments of `show`.

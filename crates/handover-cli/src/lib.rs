@@ -6,7 +6,8 @@
 //! - [`record`]: the observer that records a run;
 //! - [`summary`]: the result of a run (`summary.json`, the screen summary);
 //! - [`output`]: the output files, one format per file behind the [`output::Output`] trait;
-//! - [`run`], [`check`], [`sweep`] (with its maps in [`sweep_map`]): the subcommands.
+//! - [`run`], [`check`], [`sweep`] (with its maps in [`sweep_map`] and its page in
+//!   [`sweep_report`]): the subcommands.
 
 pub mod check;
 pub mod cli;
@@ -19,6 +20,7 @@ pub mod run;
 pub mod summary;
 pub mod sweep;
 pub mod sweep_map;
+pub mod sweep_report;
 
 use cli::{Cli, Command};
 use error::CliError;

@@ -112,17 +112,31 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         rows: &recorder.rows,
         events: &recorder.events,
     };
-    let files = outputs(!args.no_plots);
+    let files = outputs(!args.no_plots, !args.no_report);
     let writing = Instant::now();
+    let mut report_time = 0.0;
     for output in &files {
+        let started = Instant::now();
         write_atomically(&dir, output.as_ref(), &record)?;
+        if output.file_name() == "report.html" {
+            report_time = started.elapsed().as_secs_f64();
+        }
     }
-    let plots = files.len() - 3;
+    let names: Vec<String> = files.iter().map(|o| o.file_name()).collect();
+    let plots = names
+        .iter()
+        .filter(|n| n.ends_with(".png") || n.ends_with(".svg"))
+        .count();
     let listing = format!(
-        "{}/ (summary.json, events.csv, trajectory.csv{})",
+        "{}/ (summary.json, events.csv, trajectory.csv{}{})",
         dir.display(),
         if plots > 0 {
             format!(", {plots} plots")
+        } else {
+            String::new()
+        },
+        if names.iter().any(|n| n == "report.html") {
+            format!(", report.html ({report_time:.3} s)")
         } else {
             String::new()
         }

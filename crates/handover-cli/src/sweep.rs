@@ -645,6 +645,7 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
             crate::sweep_map::draw_maps(sweep, map, &table, &options.out)
                 .context("draw the maps")?;
         }
+        crate::sweep_report::write_sweep_report(sweep, &options.out)?;
     }
     Ok(SweepReport {
         ran: sweep.count - done,

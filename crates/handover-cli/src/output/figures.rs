@@ -69,8 +69,8 @@ const FINGER_COLORS: [RGBColor; 4] = [
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
 ];
-const GIVER: RGBColor = RGBColor(31, 119, 180);
-const RECEIVER: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const GIVER: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const RECEIVER: RGBColor = RGBColor(214, 39, 40);
 const GUIDE: RGBColor = RGBColor(110, 110, 110);
 
 /// One curve: a label, a colour, and its pieces (split where the quantity does not exist).
@@ -326,7 +326,7 @@ fn tick(v: f64, span: f64) -> String {
     }
 }
 
-fn plot_error<E: std::fmt::Display>(e: E) -> anyhow::Error {
+pub(crate) fn plot_error<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e}")
 }
 

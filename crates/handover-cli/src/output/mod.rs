@@ -4,6 +4,9 @@ mod events_csv;
 pub mod figures;
 mod plot_png;
 mod plot_svg;
+pub mod poses;
+pub mod report;
+pub mod scene;
 mod summary_json;
 mod trajectory_csv;
 
@@ -11,6 +14,8 @@ pub use events_csv::{event_detail, event_kind, EventsCsv, EVENTS_HEADER};
 pub use figures::Figure;
 pub use plot_png::PlotPng;
 pub use plot_svg::PlotSvg;
+pub use poses::{PosesPng, PosesSvg};
+pub use report::ReportHtml;
 pub use summary_json::SummaryJson;
 pub use trajectory_csv::{trajectory_header, TrajectoryCsv};
 
@@ -82,14 +87,20 @@ pub fn write_atomically(
     Ok(target)
 }
 
-/// The outputs of a run: events, trajectory, the plots (PNG and SVG) unless `plots` is false,
-/// and the summary last (so that a complete summary means a complete set of outputs).
-pub fn outputs(plots: bool) -> Vec<Box<dyn Output>> {
+/// The outputs of a run: events, trajectory, the plots (PNG and SVG) and the poses figure
+/// unless `plots` is false, `report.html` unless `plots` or `report` is false, and the summary
+/// last (so that a complete summary means a complete set of outputs).
+pub fn outputs(plots: bool, report: bool) -> Vec<Box<dyn Output>> {
     let mut v: Vec<Box<dyn Output>> = vec![Box::new(EventsCsv), Box::new(TrajectoryCsv)];
     if plots {
         for figure in Figure::ALL {
             v.push(Box::new(PlotPng(figure)));
             v.push(Box::new(PlotSvg(figure)));
+        }
+        v.push(Box::new(PosesPng));
+        v.push(Box::new(PosesSvg));
+        if report {
+            v.push(Box::new(ReportHtml));
         }
     }
     v.push(Box::new(SummaryJson));

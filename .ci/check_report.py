@@ -1,0 +1,242 @@
+#!/usr/bin/env python3
+"""Checks report.html pages in headless Chromium (standard library only).
+
+    check_report.py RUN_DIR [--sweep SWEEP_DIR] [--screenshots OUT_DIR] [--at T ...]
+
+For a run's report:
+- no `http:` or `https:` anywhere in the file (it needs no network);
+- at each instant (report.html#t=T, the DOM dumped after the scripts ran), the scene's root
+  `data-t`, the object's `data-x`, `data-y`, `data-theta` and the tips' `data-x`, `data-y` equal
+  trajectory.csv's row at T to the precision the page writes (9 decimals: 0.5e-9 m, rad, s);
+- a screenshot is not blank (variance of the grey levels) and shows the scene: the giver's blue,
+  the receiver's red (when there is one) and the object's grey are among its pixels.
+For a sweep's report: every row of results.csv is a row of the page's results table.
+"""
+
+import argparse
+import csv
+import html.parser
+import json
+import os
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import zlib
+
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+# The page writes times, poses and tip centres with 9 decimals.
+TOLERANCE = 0.5e-9 * (1 + 1e-6) + 1e-15
+
+
+def chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    sys.exit("no chromium on PATH")
+
+
+def browse(args, url):
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [chromium(), *FLAGS, f"--user-data-dir={profile}", *args, url]
+        done = subprocess.run(cmd, capture_output=True, timeout=120)
+    if done.returncode != 0:
+        sys.exit(f"chromium failed ({done.returncode}): {done.stderr.decode(errors='replace')[-2000:]}")
+    return done.stdout.decode()
+
+
+def dump_dom(page, t=None):
+    url = "file://" + os.path.abspath(page) + ("" if t is None else f"#t={t}")
+    return browse(["--virtual-time-budget=5000", "--dump-dom"], url)
+
+
+class Elements(html.parser.HTMLParser):
+    """The attributes of every element with an id, and the rows of tables."""
+
+    def __init__(self):
+        super().__init__()
+        self.by_id = {}
+        self.rows = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.by_id[a["id"]] = a
+        if tag == "tr" and "result-row" in (a.get("class") or ""):
+            self.rows.append(a)
+
+
+def parse(dom):
+    p = Elements()
+    p.feed(dom)
+    return p
+
+
+def trajectory(run_dir):
+    with open(os.path.join(run_dir, "trajectory.csv"), newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def check_no_network(page):
+    text = open(page, encoding="utf-8").read()
+    hits = [m.start() for m in re.finditer(r"(?i)https?:", text)]
+    if hits:
+        k = hits[0]
+        sys.exit(f"{page}: {len(hits)} http(s): references, the first: {text[max(0, k - 60):k + 60]!r}")
+    print(f"{page}: no http: or https: references ({len(text)} bytes)")
+
+
+def check_instants(run_dir, instants):
+    page = os.path.join(run_dir, "report.html")
+    rows = trajectory(run_dir)
+    times = [float(r["t [s]"]) for r in rows]
+    for t in instants:
+        k = min(range(len(times)), key=lambda j: abs(times[j] - t))
+        if abs(times[k] - t) > 1e-9:
+            sys.exit(f"{run_dir}/trajectory.csv has no row at t = {t}")
+        row = rows[k]
+        e = parse(dump_dom(page, t)).by_id
+        pairs = [
+            ("scene", "data-t", "t [s]"),
+            ("object", "data-x", "object_x [m]"),
+            ("object", "data-y", "object_y [m]"),
+            ("object", "data-theta", "object_theta [rad]"),
+        ]
+        for i in range(1, 5):
+            pairs += [(f"tip-{i}", "data-x", f"tip_x_{i} [m]"), (f"tip-{i}", "data-y", f"tip_y_{i} [m]")]
+        worst = 0.0
+        for element, attribute, column in pairs:
+            if element not in e or attribute not in e[element]:
+                sys.exit(f"{page}#t={t}: no {attribute} on #{element}")
+            shown = float(e[element][attribute])
+            written = float(row[column])
+            error = abs(shown - written)
+            worst = max(worst, error)
+            if error > TOLERANCE:
+                sys.exit(
+                    f"{page}#t={t}: #{element} {attribute} = {shown!r}, trajectory.csv {column} = {written!r} "
+                    f"(difference {error:.3e} > {TOLERANCE:.3e})"
+                )
+        print(f"{page}#t={t}: object pose and 4 tip centres match trajectory.csv (largest difference {worst:.2e})")
+
+
+def png_pixels(path):
+    """Width, height and the RGB rows of an 8-bit RGB or RGBA PNG."""
+    data = open(path, "rb").read()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        sys.exit(f"{path}: not a PNG")
+    pos, idat, width = 8, b"", None
+    while pos < len(data):
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + length]
+        if kind == b"IHDR":
+            width, height, depth, color = struct.unpack(">IIBB", body[:10])
+            if depth != 8 or color not in (2, 6):
+                sys.exit(f"{path}: unsupported PNG (depth {depth}, colour type {color})")
+            channels = 3 if color == 2 else 4
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + length
+    raw = zlib.decompress(idat)
+    stride = width * channels
+    rows, previous = [], bytearray(stride)
+    for y in range(height):
+        f = raw[y * (stride + 1)]
+        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for x in range(stride):
+            a = line[x - channels] if x >= channels else 0
+            b = previous[x]
+            c = previous[x - channels] if x >= channels else 0
+            if f == 1:
+                line[x] = (line[x] + a) & 255
+            elif f == 2:
+                line[x] = (line[x] + b) & 255
+            elif f == 3:
+                line[x] = (line[x] + (a + b) // 2) & 255
+            elif f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[x] = (line[x] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        rows.append(bytes(line))
+        previous = line
+    return width, height, channels, rows
+
+
+def check_screenshot(run_dir, t, out_dir, has_receiver):
+    page = os.path.join(run_dir, "report.html")
+    shot = os.path.join(out_dir, f"{os.path.basename(os.path.normpath(run_dir))}-t{t}.png")
+    browse(["--window-size=1400,1250", "--virtual-time-budget=5000", f"--screenshot={shot}"],
+           "file://" + os.path.abspath(page) + f"#t={t}")
+    width, height, channels, rows = png_pixels(shot)
+    n, total, squares = 0, 0.0, 0.0
+    colours = {"giver blue": 0, "receiver red": 0, "object grey": 0}
+    targets = {"giver blue": (31, 119, 180), "receiver red": (214, 39, 40), "object grey": (201, 201, 201)}
+    for y in range(0, height, 2):
+        line = rows[y]
+        for x in range(0, width * channels, 2 * channels):
+            r, g, b = line[x], line[x + 1], line[x + 2]
+            grey = 0.299 * r + 0.587 * g + 0.114 * b
+            n += 1
+            total += grey
+            squares += grey * grey
+            for name, (tr, tg, tb) in targets.items():
+                if abs(r - tr) + abs(g - tg) + abs(b - tb) < 40:
+                    colours[name] += 1
+    mean = total / n
+    variance = squares / n - mean * mean
+    if variance < 100:
+        sys.exit(f"{shot}: looks blank (grey-level variance {variance:.1f})")
+    wanted = ["giver blue", "object grey"] + (["receiver red"] if has_receiver else [])
+    missing = [c for c in wanted if colours[c] < 200]
+    if missing:
+        sys.exit(f"{shot}: the scene is not there (too few pixels of {', '.join(missing)}: {colours})")
+    print(f"{shot}: {width}x{height}, grey-level variance {variance:.0f}, scene pixels {colours}")
+
+
+def check_sweep(sweep_dir):
+    page = os.path.join(sweep_dir, "report.html")
+    check_no_network(page)
+    with open(os.path.join(sweep_dir, "results.csv"), newline="") as f:
+        samples = [r["sample"] for r in csv.DictReader(f)]
+    shown = [r.get("data-sample") for r in parse(dump_dom(page)).rows]
+    if sorted(shown, key=int) != sorted(samples, key=int):
+        sys.exit(f"{page}: the results table lists samples {shown}, results.csv {samples}")
+    print(f"{page}: the results table lists all {len(samples)} rows of results.csv")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir")
+    ap.add_argument("--sweep")
+    ap.add_argument("--screenshots", default=None)
+    ap.add_argument("--at", type=float, nargs="*", default=[1.0, 6.8, 7.05, 9.0, 11.99])
+    ap.add_argument("--shots", type=float, nargs="*", default=[6.0, 7.03, 12.0])
+    a = ap.parse_args()
+    page = os.path.join(a.run_dir, "report.html")
+    check_no_network(page)
+    check_instants(a.run_dir, a.at)
+    out = a.screenshots or tempfile.mkdtemp(prefix="report-shots-")
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(a.run_dir, "summary.json")) as f:
+        has_receiver = json.load(f)["scenario"]["receiver"]["behaviour"] != "none"
+    for t in a.shots:
+        check_screenshot(a.run_dir, t, out, has_receiver)
+    if a.sweep:
+        check_sweep(a.sweep)
+
+
+if __name__ == "__main__":
+    main()
