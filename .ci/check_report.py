@@ -49,11 +49,16 @@ def chromium():
 
 
 def browse(args, url):
+    """Runs headless Chromium on `url`; fails on any script error the page's console reports."""
     with tempfile.TemporaryDirectory() as profile:
-        cmd = [chromium(), *FLAGS, f"--user-data-dir={profile}", *args, url]
+        cmd = [chromium(), *FLAGS, f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", *args, url]
         done = subprocess.run(cmd, capture_output=True, timeout=120)
+    err = done.stderr.decode(errors="replace")
     if done.returncode != 0:
-        sys.exit(f"chromium failed ({done.returncode}): {done.stderr.decode(errors='replace')[-2000:]}")
+        sys.exit(f"chromium failed ({done.returncode}): {err[-2000:]}")
+    console = [l for l in err.splitlines() if ":CONSOLE" in l and ("Uncaught" in l or "Error" in l)]
+    if console:
+        sys.exit(f"{url}: script errors:\n" + "\n".join(console))
     return done.stdout.decode()
 
 
@@ -130,6 +135,69 @@ def check_instants(run_dir, instants):
                     f"(difference {error:.3e} > {TOLERANCE:.3e})"
                 )
         print(f"{page}#t={t}: object pose and 4 tip centres match trajectory.csv (largest difference {worst:.2e})")
+
+
+# Appended to a copy of the page: uses the controls as a reader would and leaves what the scene
+# showed after each step in the body's data-check attribute.
+DRIVER = """
+<script>
+(function () {
+  var scene = document.getElementById('scene'), out = {};
+  function t() { return parseFloat(scene.getAttribute('data-t')); }
+  out.start = t();
+  document.getElementById('next-event').click(); out.next_event = t();
+  document.getElementById('prev-event').click(); out.prev_event = t();
+  document.getElementById('next-frame').click(); out.next_frame = t();
+  var items = document.querySelectorAll('#events li');
+  out.events_listed = items.length;
+  items[items.length - 1].click(); out.last_event = t();
+  out.hash = location.hash;
+  var slider = document.getElementById('slider');
+  slider.value = '0'; slider.dispatchEvent(new Event('input')); out.slider_start = t();
+  out.plots = document.querySelectorAll('#plots .plot').length;
+  document.body.setAttribute('data-check', JSON.stringify(out));
+})();
+</script>
+"""
+
+
+def check_controls(run_dir, start):
+    """Event stepping, the event list, the frame step, the slider and the address."""
+    page = os.path.join(run_dir, "report.html")
+    with open(os.path.join(run_dir, "events.csv"), newline="") as f:
+        events = [float(r["t [s]"]) for r in csv.DictReader(f)]
+    with tempfile.TemporaryDirectory() as d:
+        copy = os.path.join(d, "report.html")
+        text = open(page, encoding="utf-8").read()
+        with open(copy, "w", encoding="utf-8") as f:
+            f.write(text.replace("</body>", DRIVER + "</body>"))
+        dom = dump_dom(copy, start)
+    m = re.search(r'data-check="([^"]*)"', dom)
+    if not m:
+        sys.exit(f"{page}: the controls did not run")
+    got = json.loads(html.unescape(m.group(1)))
+    after = min(t for t in events if t > start + 1e-9)
+    before = max(t for t in events if t < after - 1e-9)
+    expect = {
+        "start": start,
+        "next_event": after,
+        "prev_event": before,
+        "last_event": events[-1],
+        "slider_start": 0.0,
+    }
+    for key, value in expect.items():
+        if abs(got[key] - value) > 1e-9 * (1 + 1e-6):
+            sys.exit(f"{page}#t={start}: {key} showed t = {got[key]}, expected {value} ({got})")
+    if not got["next_frame"] > got["prev_event"]:
+        sys.exit(f"{page}: the next frame after {got['prev_event']} is {got['next_frame']}")
+    if got["events_listed"] != len(events):
+        sys.exit(f"{page}: {got['events_listed']} events listed, events.csv has {len(events)}")
+    if abs(float(got["hash"].split("=")[1]) - events[-1]) > 0.5e-9 * (1 + 1e-6):
+        sys.exit(f"{page}: the address {got['hash']} does not follow the shown instant {events[-1]}")
+    if got["plots"] != 6:
+        sys.exit(f"{page}: {got['plots']} plots, expected 6")
+    print(f"{page}: controls: from t = {start} the next event {after}, the previous {before}, "
+          f"the last in the list {events[-1]}, the address {got['hash']}, {got['plots']} plots")
 
 
 def png_pixels(path):
@@ -223,16 +291,26 @@ def main():
     ap.add_argument("--sweep")
     ap.add_argument("--screenshots", default=None)
     ap.add_argument("--at", type=float, nargs="*", default=[1.0, 6.8, 7.05, 9.0, 11.99])
-    ap.add_argument("--shots", type=float, nargs="*", default=[6.0, 7.03, 12.0])
+    ap.add_argument("--shots", type=float, nargs="*", default=None,
+                    help="instants of the screenshots [default: before the transfer, the giver's release, the end]")
     a = ap.parse_args()
     page = os.path.join(a.run_dir, "report.html")
     check_no_network(page)
     check_instants(a.run_dir, a.at)
+    check_controls(a.run_dir, 6.0)
     out = a.screenshots or tempfile.mkdtemp(prefix="report-shots-")
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(a.run_dir, "summary.json")) as f:
-        has_receiver = json.load(f)["scenario"]["receiver"]["behaviour"] != "none"
-    for t in a.shots:
+        summary = json.load(f)
+    has_receiver = summary["scenario"]["receiver"]["behaviour"] != "none"
+    shots = a.shots
+    if shots is None:
+        start = summary.get("transfer_start_time")
+        shots = [round(start - 0.5, 3) if start is not None else 0.0]
+        if summary.get("giver_release_time") is not None:
+            shots.append(summary["giver_release_time"])
+        shots.append(summary["end_time"])
+    for t in shots:
         check_screenshot(a.run_dir, t, out, has_receiver)
     if a.sweep:
         check_sweep(a.sweep)

@@ -203,7 +203,7 @@
         line.setAttribute('y2', this.Y(p[1]));
       }
     }
-    this.timeText.textContent = 't = ' + fr.t.toFixed(4) + ' s';
+    this.timeText.textContent = 't = ' + fr.t.toFixed(6) + ' s';
     if (fr.phases) {
       this.phaseText[0].textContent = 'giver: ' + fr.phases.giver;
       this.phaseText[1].textContent = g.has_receiver ? 'receiver: ' + fr.phases.receiver : 'no receiver';
@@ -529,7 +529,7 @@
     var fr = frame(current);
     scene.draw(fr);
     slider.value = String(current);
-    readout.textContent = 't = ' + times[current].toFixed(4) + ' s' + ' (frame ' + (current + 1) + ' of ' + N + ')';
+    readout.textContent = 't = ' + times[current].toFixed(6) + ' s' + ' (frame ' + (current + 1) + ' of ' + N + ')';
     var t = times[current], last = -1;
     run.events.forEach(function (e, j) { if (e.t <= t + 1e-9) last = j; });
     eventItems.forEach(function (li, j) {
@@ -546,7 +546,7 @@
       });
     });
     if (!playing) {
-      try { history.replaceState(null, '', '#t=' + t.toFixed(6).replace(/0+$/, '').replace(/\.$/, '')); } catch (e) { /* a page without history */ }
+      try { history.replaceState(null, '', '#t=' + t.toFixed(9).replace(/0+$/, '').replace(/\.$/, '')); } catch (e) { /* a page without history */ }
     }
   }
 
