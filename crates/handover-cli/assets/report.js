@@ -272,6 +272,11 @@
     cols[name] = out;
   });
   var N = run.frame_count, times = cols.t, g = run.geometry, marks = run.marks;
+  if (N === 0) {
+    document.getElementById('headline').textContent = 'nothing was recorded' + (run.summary.error ? ': ' + run.summary.error : '');
+    document.getElementById('scenario-text').textContent = run.scenario_toml;
+    return;
+  }
   var phaseEvents = run.events.filter(function (e) { return e.kind === 'phase'; });
 
   function phasesAt(t) {
