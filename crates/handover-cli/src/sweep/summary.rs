@@ -30,6 +30,7 @@ pub fn finish(sweep: &Sweep, out: &Path, no_plots: bool) -> Result<String, CliEr
         if let Some(map) = &sweep.spec.map {
             crate::sweep_map::draw_maps(sweep, map, &table, out).context("draw the maps")?;
         }
+        crate::sweep_report::write_sweep_report(sweep, out)?;
     }
     Ok(summary)
 }
