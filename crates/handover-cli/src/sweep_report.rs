@@ -13,6 +13,10 @@ use std::path::{Path, PathBuf};
 
 const STYLE: &str = include_str!("../assets/report.css");
 
+/// The most rows the page's results table lists (the counts and maps cover every row; the rest
+/// of the table is in `results.csv`).
+pub const TABLE_ROWS: usize = 10_000;
+
 /// A shell word, quoted when it holds anything but plain characters.
 fn shell_word(word: &str) -> String {
     let plain = !word.is_empty()
@@ -89,16 +93,20 @@ pub fn write_sweep_report(sweep: &Sweep, out: &Path) -> anyhow::Result<PathBuf> 
         .iter()
         .map(str::to_owned)
         .collect();
-    let mut rows = Vec::new();
-    for r in reader.records() {
-        let r = r.with_context(|| format!("{}: a row", results.display()))?;
-        rows.push(r.iter().map(str::to_owned).collect::<Vec<_>>());
-    }
+    // Outcomes are counted over every row; the table keeps the first `TABLE_ROWS`, so that the
+    // page (and the memory to build it) stays bounded however large the sweep.
     let outcome = header.iter().position(|h| h == "outcome");
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-    for r in &rows {
-        if let Some(c) = outcome {
-            *counts.entry(r[c].clone()).or_default() += 1;
+    let mut rows = Vec::new();
+    let mut total = 0usize;
+    for r in reader.records() {
+        let r = r.with_context(|| format!("{}: a row", results.display()))?;
+        total += 1;
+        if let Some(o) = outcome.and_then(|c| r.get(c)) {
+            *counts.entry(o.to_owned()).or_default() += 1;
+        }
+        if rows.len() < TABLE_ROWS {
+            rows.push(r.iter().map(str::to_owned).collect::<Vec<_>>());
         }
     }
     let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap_or_default();
@@ -118,7 +126,7 @@ pub fn write_sweep_report(sweep: &Sweep, out: &Path) -> anyhow::Result<PathBuf> 
     let _ = write!(
         body,
         "<header><h1>{title}</h1><p id=\"headline\">{} runs of {}</p></header>\n<main class=\"sweep\">\n",
-        rows.len(),
+        total,
         escape_html(&rerun_base(sweep))
     );
     body.push_str("<section class=\"panel\"><h2>Outcome counts</h2><table id=\"counts\">");
@@ -132,7 +140,7 @@ pub fn write_sweep_report(sweep: &Sweep, out: &Path) -> anyhow::Result<PathBuf> 
     let _ = writeln!(
         body,
         "<tr><td>all</td><td>{}</td></tr></table><pre>{}</pre></section>",
-        rows.len(),
+        total,
         escape_html(&summary)
     );
     if !maps.is_empty() {
@@ -152,9 +160,17 @@ pub fn write_sweep_report(sweep: &Sweep, out: &Path) -> anyhow::Result<PathBuf> 
     }
     body.push_str(
         "<section class=\"panel results\"><h2>Results</h2><p>Click a column's name to sort by it; \
-         the last column re-runs the row as a single scenario.</p>\
-         <table id=\"results\" class=\"sortable\"><thead><tr>",
+         the last column re-runs the row as a single scenario.</p>",
     );
+    if rows.len() < total {
+        let _ = write!(
+            body,
+            "<p id=\"truncated\">The table lists the first {} of the {total} rows; every row is in \
+             results.csv.</p>",
+            rows.len()
+        );
+    }
+    body.push_str("<table id=\"results\" class=\"sortable\"><thead><tr>");
     for h in &header {
         let _ = write!(body, "<th>{}</th>", escape_html(h));
     }
