@@ -6,6 +6,9 @@ use std::process::ExitCode;
 pub const EXIT_BAD_INPUT: u8 = 2;
 /// Exit code of a simulation that failed (diverged, non-finite, constraint violation).
 pub const EXIT_SIMULATION_FAILED: u8 = 3;
+/// Exit code of a run that completed but could not write some of its output files (each listed
+/// on stderr and, unless it is the summary itself, in `summary.json`'s `failed_outputs`).
+pub const EXIT_OUTPUTS_FAILED: u8 = 4;
 /// Exit code of an equilibrium check with a failing relation, or of any other failure.
 pub const EXIT_FAILURE: u8 = 1;
 
@@ -19,6 +22,9 @@ pub enum CliError {
     /// The simulation failed; the outputs recorded up to then were written.
     #[error("{0}")]
     SimulationFailed(String),
+    /// Some output files could not be written; the others were.
+    #[error("{0}")]
+    OutputsFailed(String),
     /// The equilibrium check found relations that do not hold.
     #[error("{0}")]
     CheckFailed(String),
@@ -38,6 +44,7 @@ impl CliError {
         ExitCode::from(match self {
             CliError::BadInput(_) => EXIT_BAD_INPUT,
             CliError::SimulationFailed(_) => EXIT_SIMULATION_FAILED,
+            CliError::OutputsFailed(_) => EXIT_OUTPUTS_FAILED,
             CliError::CheckFailed(_) | CliError::Other(_) => EXIT_FAILURE,
         })
     }

@@ -3,7 +3,7 @@
 use crate::cli::RunArgs;
 use crate::error::CliError;
 use crate::load::{load, Source};
-use crate::output::{outputs, write_atomically, RunRecord};
+use crate::output::{outputs, write_outputs, RunRecord};
 use crate::record::Recorder;
 use crate::summary::Summary;
 use anyhow::Context;
@@ -114,29 +114,61 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     let files = outputs(!args.no_plots);
     let writing = Instant::now();
-    for output in &files {
-        write_atomically(&dir, output.as_ref(), &record)?;
+    let written = write_outputs(&dir, &files, &record);
+    let writing = writing.elapsed().as_secs_f64();
+    let plots = written
+        .written
+        .iter()
+        .filter(|f| f.ends_with(".png") || f.ends_with(".svg"))
+        .count();
+    // The summary first, then the data files in writing order, then the count of plots.
+    let mut listed: Vec<String> = written
+        .written
+        .iter()
+        .filter(|f| !(f.ends_with(".png") || f.ends_with(".svg")))
+        .cloned()
+        .collect();
+    listed.sort_by_key(|f| f != "summary.json");
+    if plots > 0 {
+        listed.push(format!("{plots} plots"));
     }
-    let plots = files.len() - 3;
-    let listing = format!(
-        "{}/ (summary.json, events.csv, trajectory.csv{})",
-        dir.display(),
-        if plots > 0 {
-            format!(", {plots} plots")
-        } else {
-            String::new()
-        }
-    );
+    let mut listing = format!("{}/ ({})", dir.display(), listed.join(", "));
+    if !written.failed.is_empty() {
+        let names: Vec<&str> = written.failed.iter().map(|f| f.file.as_str()).collect();
+        listing.push_str(&format!("; NOT WRITTEN: {}", names.join(", ")));
+    }
     println!("{}", summary.screen(&listing));
     println!(
-        "  total wall time         {:.3} s (writing the outputs {:.3} s)",
+        "  total wall time         {:.3} s (writing the outputs {writing:.3} s)",
         started.elapsed().as_secs_f64(),
-        writing.elapsed().as_secs_f64()
     );
+    let unwritten = || {
+        let names: Vec<&str> = written.failed.iter().map(|f| f.file.as_str()).collect();
+        format!(
+            "{} of the outputs could not be written ({}; each error above{})",
+            names.len(),
+            names.join(", "),
+            if names.contains(&"summary.json") {
+                ""
+            } else {
+                " and in summary.json's failed_outputs"
+            }
+        )
+    };
     match &report.termination {
         Termination::Failed(_) => Err(CliError::SimulationFailed(format!(
-            "{}; the outputs recorded up to then are in {}",
-            summary.error.unwrap_or_default(),
+            "{}; the outputs recorded up to then are in {}{}",
+            summary.error.clone().unwrap_or_default(),
+            dir.display(),
+            if written.failed.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", unwritten())
+            }
+        ))),
+        _ if !written.failed.is_empty() => Err(CliError::OutputsFailed(format!(
+            "{}, in {}",
+            unwritten(),
             dir.display()
         ))),
         _ => Ok(()),

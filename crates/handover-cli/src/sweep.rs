@@ -238,7 +238,7 @@ fn value_text(v: &toml::Value) -> String {
 fn value_cell(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
-        toml::Value::Float(f) => format!("{f}"),
+        toml::Value::Float(f) => crate::output::float_text(Some(*f)),
         other => other.to_string(),
     }
 }
@@ -411,10 +411,7 @@ pub const RESULT_COLUMNS: [&str; 14] = [
 ];
 
 fn cell(v: Option<f64>) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x}"),
-        _ => String::new(),
-    }
+    crate::output::float_text(v)
 }
 
 /// Runs sample `index`: its row of `results.csv` and its wall time.

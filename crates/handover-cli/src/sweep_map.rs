@@ -169,6 +169,7 @@ fn write_map(
 
 /// Draws the outcome map (and the value map) of each facet, PNG and SVG.
 pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> anyhow::Result<()> {
+    crate::output::fonts::install()?;
     let (Some(cx), Some(cy), Some(co)) = (
         table.column(&map.x),
         table.column(&map.y),

@@ -1,7 +1,7 @@
 //! `events.csv`: one row per event (phase change, contact-mode change, impact, drop) with the
 //! contact forces right after it.
 
-use super::{number, write_file, Output, RunRecord};
+use super::{float_text, write_file, Output, RunRecord};
 use handover::model::FINGERS;
 use handover::sim::{Event, EventKind};
 use handover::strategy::PhaseChange;
@@ -60,8 +60,8 @@ pub fn event_detail(kind: &EventKind) -> String {
         } => format!(
             "finger {}: normal impulse {} N s, tangential impulse {} N s",
             finger + 1,
-            number(*normal_impulse),
-            number(*tangential_impulse)
+            float_text(Some(*normal_impulse)),
+            float_text(Some(*tangential_impulse))
         ),
         EventKind::Overlap { finger } => format!(
             "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
@@ -81,12 +81,16 @@ fn phase_name<T: serde::Serialize + std::fmt::Debug>(p: &T) -> String {
 
 fn record(e: &Event) -> Vec<String> {
     let mut r = vec![
-        number(e.time),
+        float_text(Some(e.time)),
         event_kind(&e.kind).into(),
         event_detail(&e.kind),
     ];
-    r.extend(e.normal_force.iter().map(|&f| number(f)));
-    r.extend(e.tangential_force.iter().map(|&f| number(f)));
+    r.extend(
+        e.normal_force
+            .iter()
+            .chain(&e.tangential_force)
+            .map(|&f| float_text(Some(f))),
+    );
     r
 }
 

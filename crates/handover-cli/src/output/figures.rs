@@ -2,9 +2,11 @@
 //! Each is marked with vertical lines at the receiver's contact t_0, the start of the transfer
 //! t_start and the receiver's haptic cue t_b, where they happened.
 //!
-//! Labels are plain text: combining accents (m̂, ẏ) do not render in plotters' text, so the
-//! figures write "mass estimate", "m_hat", "vertical velocity".
+//! Text is drawn in the embedded font ([`super::fonts`]). Labels use precomposed characters
+//! (λ, θ, μ) and spell out what would need a combining accent (m̂, ẏ): "m_hat", "vertical
+//! velocity".
 
+use super::fonts::{self, FAMILY};
 use super::RunRecord;
 use crate::record::Row;
 use anyhow::anyhow;
@@ -203,8 +205,8 @@ fn panels(figure: Figure, run: &RunRecord) -> (String, Vec<Panel>) {
                     }),
                 ),
                 panel(
-                    "tangential force lambda_i [N]",
-                    fingers("lambda, finger", 1.0, |r, i| {
+                    "tangential force λ_i [N]",
+                    fingers("λ, finger", 1.0, |r, i| {
                         r.modes[i].touching().then_some(r.tangential_force[i])
                     }),
                 ),
@@ -219,8 +221,8 @@ fn panels(figure: Figure, run: &RunRecord) -> (String, Vec<Panel>) {
                 vec![panel(
                     "contact height difference [mm]",
                     vec![
-                        curve(rows, "Y_1 - Y_2 (giver)", GIVER, |r| diff(r, 0, 1)),
-                        curve(rows, "Y_3 - Y_4 (receiver)", RECEIVER, |r| diff(r, 2, 3)),
+                        curve(rows, "Y_1 − Y_2 (giver)", GIVER, |r| diff(r, 0, 1)),
+                        curve(rows, "Y_3 − Y_4 (receiver)", RECEIVER, |r| diff(r, 2, 3)),
                     ],
                 )],
             )
@@ -228,8 +230,8 @@ fn panels(figure: Figure, run: &RunRecord) -> (String, Vec<Panel>) {
         Figure::ObjectAngle => (
             format!("{name}: object orientation"),
             vec![panel(
-                "object angle theta_o [deg]",
-                vec![curve(rows, "theta_o", GIVER, |r| {
+                "object angle θ_o [deg]",
+                vec![curve(rows, "θ_o", GIVER, |r| {
                     Some(r.object[2].to_degrees())
                 })],
             )],
@@ -263,12 +265,12 @@ fn panels(figure: Figure, run: &RunRecord) -> (String, Vec<Panel>) {
         }
         Figure::ForceAngles => {
             let mut p = panel(
-                "force angle atan(lambda_i / f_i) [deg]",
+                "force angle atan(λ_i / f_i) [deg]",
                 fingers("finger", 1.0, |r, i| r.force_angle[i].map(f64::to_degrees)),
             );
             if s.scenario.contact.friction == FrictionKind::Coulomb {
                 let cone = s.scenario.contact.mu.atan().to_degrees();
-                p.guides.push((cone, "friction cone atan(mu)".into()));
+                p.guides.push((cone, "friction cone atan(μ)".into()));
                 p.guides.push((-cone, String::new()));
             }
             (format!("{name}: force angles"), vec![p])
@@ -369,8 +371,8 @@ fn draw_panel<DB: DrawingBackend>(
     mesh.y_desc(panel.y_desc.as_str())
         .x_labels(if legend { 10 } else { 5 })
         .y_labels(if legend { 10 } else { 6 })
-        .label_style(("sans-serif", font))
-        .axis_desc_style(("sans-serif", font + 2))
+        .label_style((FAMILY, font))
+        .axis_desc_style((FAMILY, font + 2))
         .max_light_lines(2)
         .light_line_style(RGBColor(242, 242, 242))
         .bold_line_style(RGBColor(220, 220, 220))
@@ -405,7 +407,7 @@ fn draw_panel<DB: DrawingBackend>(
         area.draw(&Text::new(
             label.to_owned(),
             (centre, top - 3),
-            ("sans-serif", font)
+            (FAMILY, font)
                 .into_font()
                 .color(&GUIDE)
                 .pos(Pos::new(HPos::Center, VPos::Bottom)),
@@ -426,7 +428,7 @@ fn draw_panel<DB: DrawingBackend>(
                 .draw_series(std::iter::once(Text::new(
                     label.clone(),
                     (x.0 + 0.16 * (x.1 - x.0), *v + 0.045 * span),
-                    ("sans-serif", font).into_font().color(&BLACK.mix(0.7)),
+                    (FAMILY, font).into_font().color(&BLACK.mix(0.7)),
                 )))
                 .map_err(plot_error)?;
         }
@@ -446,7 +448,7 @@ fn draw_panel<DB: DrawingBackend>(
             .draw_series(std::iter::once(Text::new(
                 panel.empty_note,
                 (x.0 + 0.4 * (x.1 - x.0), y.0 + 0.5 * span),
-                ("sans-serif", font + 4).into_font().color(&GUIDE),
+                (FAMILY, font + 4).into_font().color(&GUIDE),
             )))
             .map_err(plot_error)?;
     }
@@ -464,7 +466,7 @@ fn draw_panel<DB: DrawingBackend>(
                 .draw(&Text::new(
                     c.label.clone(),
                     (32, y),
-                    ("sans-serif", font)
+                    (FAMILY, font)
                         .into_font()
                         .color(&BLACK)
                         .pos(Pos::new(HPos::Left, VPos::Center)),
@@ -482,11 +484,10 @@ pub fn draw<DB: DrawingBackend>(
     run: &RunRecord,
     root: &DrawingArea<DB, Shift>,
 ) -> anyhow::Result<()> {
+    fonts::install()?;
     root.fill(&WHITE).map_err(plot_error)?;
     let (title, panels) = panels(figure, run);
-    let root = root
-        .titled(&title, ("sans-serif", 24))
-        .map_err(plot_error)?;
+    let root = root.titled(&title, (FAMILY, 24)).map_err(plot_error)?;
     let x = match (run.rows.first(), run.rows.last()) {
         (Some(a), Some(b)) if b.time > a.time => (a.time, b.time),
         _ => (0.0, run.summary.end_time.max(1e-3)),
@@ -567,7 +568,7 @@ fn draw_release_inset<DB: DrawingBackend>(
         ))
         .map_err(plot_error)?;
     let inset = inset
-        .titled("around the giver's release", ("sans-serif", 13))
+        .titled("around the giver's release", (FAMILY, 13))
         .map_err(plot_error)?;
     let rows: Vec<Row> = run
         .rows

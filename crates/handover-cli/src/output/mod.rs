@@ -2,6 +2,7 @@
 
 mod events_csv;
 pub mod figures;
+pub mod fonts;
 mod plot_png;
 mod plot_svg;
 mod summary_json;
@@ -82,8 +83,9 @@ pub fn write_atomically(
     Ok(target)
 }
 
-/// The outputs of a run: events, trajectory, the plots (PNG and SVG) unless `plots` is false,
-/// and the summary last (so that a complete summary means a complete set of outputs).
+/// The outputs of a run other than the summary, in writing order: the event log and the
+/// trajectory first, then the plots (PNG and SVG) unless `plots` is false. The summary,
+/// [`SummaryJson`], is written after them by [`write_outputs`], listing any that failed.
 pub fn outputs(plots: bool) -> Vec<Box<dyn Output>> {
     let mut v: Vec<Box<dyn Output>> = vec![Box::new(EventsCsv), Box::new(TrajectoryCsv)];
     if plots {
@@ -92,23 +94,164 @@ pub fn outputs(plots: bool) -> Vec<Box<dyn Output>> {
             v.push(Box::new(PlotSvg(figure)));
         }
     }
-    v.push(Box::new(SummaryJson));
     v
 }
 
-/// A number as a CSV field: its shortest round-trip form, in exponent notation when very small
-/// or large; never NaN or infinity (those become an empty field).
-pub fn number(v: f64) -> String {
-    if !v.is_finite() {
-        String::new()
-    } else if v == 0.0 || (1e-4..1e7).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
+/// An output file that could not be written, as `summary.json` lists it in `failed_outputs`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FailedOutput {
+    /// The file's name in the output directory.
+    pub file: String,
+    /// Why it could not be written.
+    pub error: String,
+}
+
+/// What [`write_outputs`] wrote and what it could not.
+#[derive(Debug, Clone, Default)]
+pub struct WrittenOutputs {
+    /// The files written, by name, in writing order.
+    pub written: Vec<String>,
+    /// The files that failed, with their errors (the summary's failure last, if it failed).
+    pub failed: Vec<FailedOutput>,
+}
+
+/// The message of a panic caught while writing an output.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Writes `output` atomically, turning an error or a panic into a [`FailedOutput`].
+fn write_isolated(dir: &Path, output: &dyn Output, run: &RunRecord) -> Result<(), FailedOutput> {
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        write_atomically(dir, output, run)
+    }));
+    let error = match result {
+        Ok(Ok(_)) => return Ok(()),
+        Ok(Err(e)) => format!("{e:#}"),
+        Err(payload) => format!(
+            "cannot write {}: panicked: {}",
+            dir.join(output.file_name()).display(),
+            panic_message(payload.as_ref())
+        ),
+    };
+    Err(FailedOutput {
+        file: output.file_name(),
+        error,
+    })
+}
+
+/// Writes every output of `files` into `dir`, each on its own: one that fails (an error, or a
+/// panic inside a plotting library) is reported on stderr and costs none of the others. Then
+/// writes `summary.json` last, with the failures in its `failed_outputs`, so that the
+/// summary, the event log and the trajectory are written whatever happens to the plots.
+pub fn write_outputs(dir: &Path, files: &[Box<dyn Output>], run: &RunRecord) -> WrittenOutputs {
+    let mut report = WrittenOutputs::default();
+    for output in files {
+        match write_isolated(dir, output.as_ref(), run) {
+            Ok(()) => report.written.push(output.file_name()),
+            Err(failed) => {
+                eprintln!("error: {}", failed.error);
+                report.failed.push(failed);
+            }
+        }
+    }
+    let summary = SummaryJson {
+        failed_outputs: report.failed.clone(),
+    };
+    match write_isolated(dir, &summary, run) {
+        Ok(()) => report.written.push(summary.file_name()),
+        Err(failed) => {
+            eprintln!("error: {}", failed.error);
+            report.failed.push(failed);
+        }
+    }
+    report
+}
+
+/// Formats a float field of a CSV file (`trajectory.csv`, `events.csv`, `results.csv`) into
+/// `buffer`: the shortest text that reads back to the same bits, always with a decimal point
+/// or an exponent (`0.0`, `1.0`, `1.5e-7`), so that every reader types its column as a float;
+/// an empty field where the quantity does not exist (`None`) and never NaN or infinity (those
+/// become an empty field too). The one formatting of floats of every CSV output.
+pub fn float_field(buffer: &mut ryu::Buffer, value: Option<f64>) -> &str {
+    match value {
+        Some(v) if v.is_finite() => buffer.format_finite(v),
+        _ => "",
     }
 }
 
-/// An optional number as a CSV field (empty when absent).
-pub fn optional(v: Option<f64>) -> String {
-    v.map(number).unwrap_or_default()
+/// [`float_field`] as an owned string, for the writers that build a record of strings.
+pub fn float_text(value: Option<f64>) -> String {
+    float_field(&mut ryu::Buffer::new(), value).to_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bit patterns spread over every exponent and sign, with the edge values.
+    fn samples() -> impl Iterator<Item = f64> {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let spread = (0..200_000).map(move |_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            f64::from_bits(state)
+        });
+        [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            1e-7,
+            123456789.0,
+            1e16,
+            1e300,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+        ]
+        .into_iter()
+        .chain(spread)
+    }
+
+    #[test]
+    fn float_fields_read_back_to_the_same_bits_and_never_as_integers() {
+        let mut buffer = ryu::Buffer::new();
+        let mut finite = 0;
+        for v in samples() {
+            let text = float_field(&mut buffer, Some(v));
+            if !v.is_finite() {
+                assert_eq!(text, "", "{v}");
+                continue;
+            }
+            finite += 1;
+            assert!(text.contains('.') || text.contains('e'), "{v}: {text}");
+            assert!(!text.contains(','), "{text}");
+            let back: f64 = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(back.to_bits(), v.to_bits(), "{text}");
+            // At most the 17 significant digits any f64 needs.
+            let digits: String = text
+                .split('e')
+                .next()
+                .unwrap_or_default()
+                .chars()
+                .filter(char::is_ascii_digit)
+                .collect();
+            assert!(digits.trim_start_matches('0').len() <= 17, "{text}");
+        }
+        assert!(finite > 150_000, "{finite}");
+        assert_eq!(float_field(&mut buffer, Some(0.0)), "0.0");
+        assert_eq!(float_field(&mut buffer, Some(2.0)), "2.0");
+        assert_eq!(float_field(&mut buffer, Some(f64::NAN)), "");
+        assert_eq!(float_field(&mut buffer, Some(f64::INFINITY)), "");
+        assert_eq!(float_field(&mut buffer, None), "");
+        assert_eq!(float_text(Some(-1.5e-7)), "-1.5e-7");
+    }
 }

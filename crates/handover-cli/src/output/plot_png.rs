@@ -1,6 +1,7 @@
 //! The figures as PNG images.
 
 use super::figures::{draw, Figure, SIZE};
+use super::fonts::TextBackend;
 use super::{Output, RunRecord};
 use plotters::prelude::*;
 use std::path::Path;
@@ -14,7 +15,7 @@ impl Output for PlotPng {
     }
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        let root = TextBackend(BitMapBackend::new(path, SIZE)).into_drawing_area();
         draw(self.0, run, &root)?;
         drop(root);
         std::fs::File::open(path)?.sync_all()?;

@@ -5,7 +5,7 @@
 //! hand whose estimator is not running, the set points of a hand that is not grasping) is an
 //! empty field; no field is ever NaN.
 
-use super::{number, optional, write_file, Output, RunRecord};
+use super::{float_field, write_file, Output, RunRecord};
 use crate::record::Row;
 use handover::model::FINGERS;
 use std::path::Path;
@@ -59,45 +59,60 @@ pub fn trajectory_header() -> Vec<String> {
     h
 }
 
-fn record(r: &Row) -> Vec<String> {
-    let mut f = Vec::with_capacity(110);
-    f.push(number(r.time));
-    f.extend(
-        r.object
-            .iter()
-            .chain(&r.object_velocity)
-            .map(|&v| number(v)),
-    );
+/// Writes the fields of one row into `csv` (one record), each float formatted by
+/// [`float_field`] into the reused `buffer`: no allocation per field or per row.
+fn write_row<W: std::io::Write>(
+    csv: &mut csv::Writer<W>,
+    buffer: &mut ryu::Buffer,
+    r: &Row,
+) -> csv::Result<()> {
+    let mut float =
+        |csv: &mut csv::Writer<W>, v: Option<f64>| csv.write_field(float_field(buffer, v));
+    float(csv, Some(r.time))?;
+    for &v in r.object.iter().chain(&r.object_velocity) {
+        float(csv, Some(v))?;
+    }
     for q in r.joint_angles.iter().chain(&r.joint_rates) {
-        f.extend(q.iter().map(|&v| number(v)));
+        for &v in q {
+            float(csv, Some(v))?;
+        }
     }
     for k in 0..2 {
-        f.extend(r.tips.iter().map(|p| number(p[k])));
+        for p in &r.tips {
+            float(csv, Some(p[k]))?;
+        }
     }
     for k in 0..2 {
-        f.extend(r.tip_velocities.iter().map(|p| number(p[k])));
+        for p in &r.tip_velocities {
+            float(csv, Some(p[k]))?;
+        }
     }
-    f.extend(r.normal_force.iter().map(|&v| number(v)));
-    f.extend(r.tangential_force.iter().map(|&v| number(v)));
-    f.extend(
-        r.force_angle
-            .iter()
-            .map(|a| optional(a.map(f64::to_degrees))),
-    );
-    f.extend(r.contact_height.iter().map(|&y| optional(y)));
-    f.extend(r.modes.iter().map(|m| m.name().to_owned()));
-    for h in &r.hands {
-        f.push(optional(h.mass_estimate));
-        f.push(optional(h.load));
-        f.push(optional(h.grip_force));
+    for &v in r.normal_force.iter().chain(&r.tangential_force) {
+        float(csv, Some(v))?;
+    }
+    for a in &r.force_angle {
+        float(csv, a.map(f64::to_degrees))?;
+    }
+    for &y in &r.contact_height {
+        float(csv, y)?;
+    }
+    for m in &r.modes {
+        csv.write_field(m.name())?;
     }
     for h in &r.hands {
-        f.extend(h.tangential_estimates.iter().map(|&n| optional(n)));
+        float(csv, h.mass_estimate)?;
+        float(csv, h.load)?;
+        float(csv, h.grip_force)?;
+    }
+    for h in &r.hands {
+        for &n in &h.tangential_estimates {
+            float(csv, n)?;
+        }
     }
     for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
-        f.push(number(v));
+        float(csv, Some(v))?;
     }
-    f
+    csv.write_record(None::<&[u8]>)
 }
 
 impl Output for TrajectoryCsv {
@@ -107,10 +122,13 @@ impl Output for TrajectoryCsv {
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
         write_file(path, |w| {
-            let mut csv = csv::Writer::from_writer(w);
+            let mut csv = csv::WriterBuilder::new()
+                .buffer_capacity(1 << 16)
+                .from_writer(w);
             csv.write_record(trajectory_header())?;
+            let mut buffer = ryu::Buffer::new();
             for r in run.rows {
-                csv.write_record(record(r))?;
+                write_row(&mut csv, &mut buffer, r)?;
             }
             csv.flush()?;
             Ok(())
