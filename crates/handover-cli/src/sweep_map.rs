@@ -147,7 +147,8 @@ fn write_map(
         let tmp = crate::output::temporary_path(out, &name);
         if ext == "png" {
             draw_map(
-                &BitMapBackend::new(&tmp, SIZE).into_drawing_area(),
+                &crate::output::fonts::TextBackend(BitMapBackend::new(&tmp, SIZE))
+                    .into_drawing_area(),
                 map,
                 data,
                 colour,

@@ -196,3 +196,84 @@ impl std::fmt::Display for TextError {
 }
 
 impl std::error::Error for TextError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use plotters::prelude::*;
+
+    /// The columns that hold ink in an RGB image of width `w` on white.
+    fn ink_columns(buffer: &[u8], w: usize) -> Vec<usize> {
+        let mut columns: Vec<usize> = buffer
+            .chunks(3)
+            .enumerate()
+            .filter(|(_, p)| p.iter().any(|&c| c < 128))
+            .map(|(k, _)| k % w)
+            .collect();
+        columns.sort_unstable();
+        columns.dedup();
+        columns
+    }
+
+    /// Draws `text` at (x, 40) in a white 400×100 image and returns its ink columns.
+    fn draw(text: &str, size: f64, x: i32, ours: bool) -> Vec<usize> {
+        install().unwrap();
+        let (w, h) = (400usize, 100usize);
+        let mut buffer = vec![255u8; w * h * 3];
+        {
+            let style = (FAMILY, size).into_font().color(&BLACK);
+            let element = Text::new(text.to_owned(), (x, 40), style);
+            if ours {
+                let backend = TextBackend(BitMapBackend::with_buffer(&mut buffer, (400, 100)));
+                let root = backend.into_drawing_area();
+                root.draw(&element).unwrap();
+                root.present().unwrap();
+            } else {
+                let root = BitMapBackend::with_buffer(&mut buffer, (400, 100)).into_drawing_area();
+                root.draw(&element).unwrap();
+                root.present().unwrap();
+            }
+        }
+        ink_columns(&buffer, w)
+    }
+
+    #[test]
+    fn glyphs_keep_their_side_bearings() {
+        let font = FontRef::try_from_slice(DEJAVU_SANS).unwrap();
+        let scaled = font.as_scaled(60.0);
+        // 'l' has a left side bearing of several pixels at 60 px.
+        let bearing = scaled.h_side_bearing(scaled.glyph_id('l'));
+        assert!(bearing > 3.0, "{bearing}");
+        let ink = draw("l", 60.0, 100, true);
+        let left = *ink.first().unwrap() as f32;
+        assert!(
+            (left - (100.0 + bearing)).abs() <= 1.0,
+            "{left} vs {bearing}"
+        );
+        // The same text through plotters' own path: its ink box starts at the pen.
+        let theirs = *draw("l", 60.0, 100, false).first().unwrap() as f32;
+        assert!((theirs - 100.0).abs() <= 1.0, "{theirs}");
+    }
+
+    #[test]
+    fn text_ink_spans_the_advances_of_its_glyphs() {
+        let font = FontRef::try_from_slice(DEJAVU_SANS).unwrap();
+        let scaled = font.as_scaled(30.0);
+        let text = "object mass m_o, λ_i, θ_o, μ";
+        let advance: f32 = text
+            .chars()
+            .map(|c| scaled.h_advance(scaled.glyph_id(c)))
+            .sum();
+        let ink = draw(text, 30.0, 5, true);
+        let span = (ink.last().unwrap() - ink.first().unwrap()) as f32;
+        // The ink spans the advances less the outer side bearings (a few pixels).
+        assert!(
+            span < advance && span > advance - 8.0,
+            "{span} vs {advance}"
+        );
+        // Every Greek letter has a glyph in the embedded font.
+        for c in ['λ', 'θ', 'μ'] {
+            assert_ne!(font.glyph_id(c).0, 0, "{c}");
+        }
+    }
+}

@@ -8,6 +8,7 @@
 use super::{float_field, write_file, Output, RunRecord};
 use crate::record::Row;
 use handover::model::FINGERS;
+use std::io::Write;
 use std::path::Path;
 
 /// The trajectory file.
@@ -59,60 +60,63 @@ pub fn trajectory_header() -> Vec<String> {
     h
 }
 
-/// Writes the fields of one row into `csv` (one record), each float formatted by
-/// [`float_field`] into the reused `buffer`: no allocation per field or per row.
-fn write_row<W: std::io::Write>(
-    csv: &mut csv::Writer<W>,
-    buffer: &mut ryu::Buffer,
-    r: &Row,
-) -> csv::Result<()> {
-    let mut float =
-        |csv: &mut csv::Writer<W>, v: Option<f64>| csv.write_field(float_field(buffer, v));
-    float(csv, Some(r.time))?;
+/// Appends one row to `line` as a CSV record (no field needs quoting: floats and mode names),
+/// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
+/// or per row.
+fn push_row(line: &mut Vec<u8>, buffer: &mut ryu::Buffer, r: &Row) {
+    let field = |line: &mut Vec<u8>, text: &str| {
+        if !line.is_empty() {
+            line.push(b',');
+        }
+        line.extend_from_slice(text.as_bytes());
+    };
+    let mut float = |line: &mut Vec<u8>, v: Option<f64>| field(line, float_field(buffer, v));
+    float(line, Some(r.time));
     for &v in r.object.iter().chain(&r.object_velocity) {
-        float(csv, Some(v))?;
+        float(line, Some(v));
     }
     for q in r.joint_angles.iter().chain(&r.joint_rates) {
         for &v in q {
-            float(csv, Some(v))?;
+            float(line, Some(v));
         }
     }
     for k in 0..2 {
         for p in &r.tips {
-            float(csv, Some(p[k]))?;
+            float(line, Some(p[k]));
         }
     }
     for k in 0..2 {
         for p in &r.tip_velocities {
-            float(csv, Some(p[k]))?;
+            float(line, Some(p[k]));
         }
     }
     for &v in r.normal_force.iter().chain(&r.tangential_force) {
-        float(csv, Some(v))?;
+        float(line, Some(v));
     }
     for a in &r.force_angle {
-        float(csv, a.map(f64::to_degrees))?;
+        float(line, a.map(f64::to_degrees));
     }
     for &y in &r.contact_height {
-        float(csv, y)?;
+        float(line, y);
     }
     for m in &r.modes {
-        csv.write_field(m.name())?;
+        line.extend_from_slice(b",");
+        line.extend_from_slice(m.name().as_bytes());
     }
     for h in &r.hands {
-        float(csv, h.mass_estimate)?;
-        float(csv, h.load)?;
-        float(csv, h.grip_force)?;
+        float(line, h.mass_estimate);
+        float(line, h.load);
+        float(line, h.grip_force);
     }
     for h in &r.hands {
         for &n in &h.tangential_estimates {
-            float(csv, n)?;
+            float(line, n);
         }
     }
     for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
-        float(csv, Some(v))?;
+        float(line, Some(v));
     }
-    csv.write_record(None::<&[u8]>)
+    line.push(b'\n');
 }
 
 impl Output for TrajectoryCsv {
@@ -122,15 +126,18 @@ impl Output for TrajectoryCsv {
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
         write_file(path, |w| {
-            let mut csv = csv::WriterBuilder::new()
-                .buffer_capacity(1 << 16)
-                .from_writer(w);
-            csv.write_record(trajectory_header())?;
-            let mut buffer = ryu::Buffer::new();
-            for r in run.rows {
-                write_row(&mut csv, &mut buffer, r)?;
+            {
+                let mut csv = csv::Writer::from_writer(&mut *w);
+                csv.write_record(trajectory_header())?;
+                csv.flush()?;
             }
-            csv.flush()?;
+            let mut buffer = ryu::Buffer::new();
+            let mut line = Vec::with_capacity(2048);
+            for r in run.rows {
+                line.clear();
+                push_row(&mut line, &mut buffer, r);
+                w.write_all(&line)?;
+            }
             Ok(())
         })
     }
