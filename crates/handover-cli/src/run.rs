@@ -133,9 +133,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         listed.push(format!("{plots} plots"));
     }
     let mut listing = format!("{}/ ({})", dir.display(), listed.join(", "));
-    if !written.failed.is_empty() {
-        let names: Vec<&str> = written.failed.iter().map(|f| f.file.as_str()).collect();
-        listing.push_str(&format!("; NOT WRITTEN: {}", names.join(", ")));
+    let failed = written.failed_names();
+    if !failed.is_empty() {
+        listing.push_str(&format!("; NOT WRITTEN: {}", failed.join(", ")));
     }
     println!("{}", summary.screen(&listing));
     println!(
@@ -143,12 +143,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         started.elapsed().as_secs_f64(),
     );
     let unwritten = || {
-        let names: Vec<&str> = written.failed.iter().map(|f| f.file.as_str()).collect();
         format!(
             "{} of the outputs could not be written ({}; each error above{})",
-            names.len(),
-            names.join(", "),
-            if names.contains(&"summary.json") {
+            failed.len(),
+            failed.join(", "),
+            if failed.contains(&"summary.json") {
                 ""
             } else {
                 " and in summary.json's failed_outputs"
@@ -160,13 +159,13 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             "{}; the outputs recorded up to then are in {}{}",
             summary.error.clone().unwrap_or_default(),
             dir.display(),
-            if written.failed.is_empty() {
+            if failed.is_empty() {
                 String::new()
             } else {
                 format!(" ({})", unwritten())
             }
         ))),
-        _ if !written.failed.is_empty() => Err(CliError::OutputsFailed(format!(
+        _ if !failed.is_empty() => Err(CliError::OutputsFailed(format!(
             "{}, in {}",
             unwritten(),
             dir.display()

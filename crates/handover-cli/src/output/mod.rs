@@ -115,6 +115,13 @@ pub struct WrittenOutputs {
     pub failed: Vec<FailedOutput>,
 }
 
+impl WrittenOutputs {
+    /// The names of the files that failed, in writing order.
+    pub fn failed_names(&self) -> Vec<&str> {
+        self.failed.iter().map(|f| f.file.as_str()).collect()
+    }
+}
+
 /// The message of a panic caught while writing an output.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     payload
