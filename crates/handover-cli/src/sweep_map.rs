@@ -147,7 +147,8 @@ fn write_map(
         let tmp = crate::output::temporary_path(out, &name);
         if ext == "png" {
             draw_map(
-                &BitMapBackend::new(&tmp, SIZE).into_drawing_area(),
+                &crate::output::fonts::TextBackend(BitMapBackend::new(&tmp, SIZE))
+                    .into_drawing_area(),
                 map,
                 data,
                 colour,
@@ -169,6 +170,7 @@ fn write_map(
 
 /// Draws the outcome map (and the value map) of each facet, PNG and SVG.
 pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> anyhow::Result<()> {
+    crate::output::fonts::install()?;
     let (Some(cx), Some(cy), Some(co)) = (
         table.column(&map.x),
         table.column(&map.y),

@@ -80,6 +80,7 @@ pub fn draw<DB: DrawingBackend>(
     run: &RunRecord,
     root: &DrawingArea<DB, Shift>,
 ) -> anyhow::Result<()> {
+    super::fonts::install()?;
     root.fill(&WHITE).map_err(plot_error)?;
     let scenario = &run.summary.scenario;
     let model = scenario.model();
@@ -146,7 +147,7 @@ pub fn draw<DB: DrawingBackend>(
         area.draw(&Text::new(
             label.clone(),
             (w as i32 / 2, 8),
-            ("sans-serif", 19)
+            (super::fonts::FAMILY, 19)
                 .into_font()
                 .color(&BLACK)
                 .pos(Pos::new(HPos::Center, VPos::Top)),
@@ -265,7 +266,7 @@ pub fn draw<DB: DrawingBackend>(
         }
     }
     // Caption: scale and colours.
-    let font = ("sans-serif", 15).into_font().color(&BLACK);
+    let font = (super::fonts::FAMILY, 15).into_font().color(&BLACK);
     let mut items: Vec<(RGBColor, String)> = vec![
         (HAND[0], "giver (fingers 1, 2)".into()),
         (HAND[2], "receiver (3, 4)".into()),
@@ -320,7 +321,7 @@ pub fn draw<DB: DrawingBackend>(
             .draw(&Text::new(
                 "10 mm".to_owned(),
                 (12 + scale_px + 6, y - 7),
-                ("sans-serif", 14).into_font().color(&BLACK),
+                (super::fonts::FAMILY, 14).into_font().color(&BLACK),
             ))
             .map_err(plot_error)?;
     }
@@ -374,7 +375,8 @@ impl Output for PosesPng {
     }
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, size(run)).into_drawing_area();
+        let root =
+            super::fonts::TextBackend(BitMapBackend::new(path, size(run))).into_drawing_area();
         draw(run, &root)?;
         drop(root);
         std::fs::File::open(path)?.sync_all()?;

@@ -5,9 +5,10 @@
 //! hand whose estimator is not running, the set points of a hand that is not grasping) is an
 //! empty field; no field is ever NaN.
 
-use super::{number, optional, write_file, Output, RunRecord};
+use super::{float_field, write_file, Output, RunRecord};
 use crate::record::Row;
 use handover::model::FINGERS;
+use std::io::Write;
 use std::path::Path;
 
 /// The trajectory file.
@@ -59,45 +60,63 @@ pub fn trajectory_header() -> Vec<String> {
     h
 }
 
-fn record(r: &Row) -> Vec<String> {
-    let mut f = Vec::with_capacity(110);
-    f.push(number(r.time));
-    f.extend(
-        r.object
-            .iter()
-            .chain(&r.object_velocity)
-            .map(|&v| number(v)),
-    );
+/// Appends one row to `line` as a CSV record (no field needs quoting: floats and mode names),
+/// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
+/// or per row.
+fn push_row(line: &mut Vec<u8>, buffer: &mut ryu::Buffer, r: &Row) {
+    let field = |line: &mut Vec<u8>, text: &str| {
+        if !line.is_empty() {
+            line.push(b',');
+        }
+        line.extend_from_slice(text.as_bytes());
+    };
+    let mut float = |line: &mut Vec<u8>, v: Option<f64>| field(line, float_field(buffer, v));
+    float(line, Some(r.time));
+    for &v in r.object.iter().chain(&r.object_velocity) {
+        float(line, Some(v));
+    }
     for q in r.joint_angles.iter().chain(&r.joint_rates) {
-        f.extend(q.iter().map(|&v| number(v)));
+        for &v in q {
+            float(line, Some(v));
+        }
     }
     for k in 0..2 {
-        f.extend(r.tips.iter().map(|p| number(p[k])));
+        for p in &r.tips {
+            float(line, Some(p[k]));
+        }
     }
     for k in 0..2 {
-        f.extend(r.tip_velocities.iter().map(|p| number(p[k])));
+        for p in &r.tip_velocities {
+            float(line, Some(p[k]));
+        }
     }
-    f.extend(r.normal_force.iter().map(|&v| number(v)));
-    f.extend(r.tangential_force.iter().map(|&v| number(v)));
-    f.extend(
-        r.force_angle
-            .iter()
-            .map(|a| optional(a.map(f64::to_degrees))),
-    );
-    f.extend(r.contact_height.iter().map(|&y| optional(y)));
-    f.extend(r.modes.iter().map(|m| m.name().to_owned()));
-    for h in &r.hands {
-        f.push(optional(h.mass_estimate));
-        f.push(optional(h.load));
-        f.push(optional(h.grip_force));
+    for &v in r.normal_force.iter().chain(&r.tangential_force) {
+        float(line, Some(v));
+    }
+    for a in &r.force_angle {
+        float(line, a.map(f64::to_degrees));
+    }
+    for &y in &r.contact_height {
+        float(line, y);
+    }
+    for m in &r.modes {
+        line.extend_from_slice(b",");
+        line.extend_from_slice(m.name().as_bytes());
     }
     for h in &r.hands {
-        f.extend(h.tangential_estimates.iter().map(|&n| optional(n)));
+        float(line, h.mass_estimate);
+        float(line, h.load);
+        float(line, h.grip_force);
+    }
+    for h in &r.hands {
+        for &n in &h.tangential_estimates {
+            float(line, n);
+        }
     }
     for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
-        f.push(number(v));
+        float(line, Some(v));
     }
-    f
+    line.push(b'\n');
 }
 
 impl Output for TrajectoryCsv {
@@ -107,12 +126,18 @@ impl Output for TrajectoryCsv {
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
         write_file(path, |w| {
-            let mut csv = csv::Writer::from_writer(w);
-            csv.write_record(trajectory_header())?;
-            for r in run.rows {
-                csv.write_record(record(r))?;
+            {
+                let mut csv = csv::Writer::from_writer(&mut *w);
+                csv.write_record(trajectory_header())?;
+                csv.flush()?;
             }
-            csv.flush()?;
+            let mut buffer = ryu::Buffer::new();
+            let mut line = Vec::with_capacity(2048);
+            for r in run.rows {
+                line.clear();
+                push_row(&mut line, &mut buffer, r);
+                w.write_all(&line)?;
+            }
             Ok(())
         })
     }
