@@ -29,6 +29,79 @@ pub enum Origin {
     Default,
 }
 
+/// Largest scenario or sweep file the tool reads: 16 MiB. The largest real scenario is a few
+/// kilobytes and a sweep with a `values` list of 100,000 entries about 1 MB; the limit keeps a
+/// mistaken argument (a log, an image, a device) from being read into memory.
+pub const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
+
+/// What kind of file `meta` describes, when it is not a regular file.
+fn not_regular(meta: &std::fs::Metadata) -> Option<&'static str> {
+    let kind = meta.file_type();
+    if kind.is_file() {
+        return None;
+    }
+    if kind.is_dir() {
+        return Some("a directory");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() {
+            return Some("a FIFO (named pipe)");
+        }
+        if kind.is_char_device() || kind.is_block_device() {
+            return Some("a device");
+        }
+        if kind.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a regular file")
+}
+
+/// Reads an input file (`what`: "scenario file", "sweep file") as UTF-8 text: refused with a
+/// bad-input error, before anything is read, unless it is a regular file of at most
+/// [`MAX_INPUT_BYTES`] (a FIFO would block, a device such as `/dev/zero` never ends).
+pub fn read_input(path: &Path, what: &str) -> Result<String, CliError> {
+    use std::io::Read;
+    let fail = |m: String| CliError::bad_input(format!("{}: {m}", path.display()));
+    let check = |meta: &std::fs::Metadata| -> Result<(), CliError> {
+        if let Some(kind) = not_regular(meta) {
+            return Err(fail(format!(
+                "cannot read the {what}: it is {kind}; expected a regular file"
+            )));
+        }
+        if meta.len() > MAX_INPUT_BYTES {
+            return Err(fail(format!(
+                "the {what} has {} bytes: expected at most {MAX_INPUT_BYTES} (16 MiB)",
+                meta.len()
+            )));
+        }
+        Ok(())
+    };
+    // The path's metadata first: opening a FIFO would block until a writer comes.
+    let cannot = |e: std::io::Error| fail(format!("cannot read the {what}: {e}"));
+    check(&std::fs::metadata(path).map_err(cannot)?)?;
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    check(&file.metadata().map_err(cannot)?)?;
+    // A file that grows while it is read stops at the limit.
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(fail(format!(
+            "the {what} has more than {MAX_INPUT_BYTES} bytes (16 MiB), the most it may have"
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        fail(format!(
+            "the {what} is not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
 /// A scenario's text and where it came from.
 #[derive(Debug, Clone)]
 pub struct Source {
@@ -46,12 +119,7 @@ impl Source {
                 "give either a scenario file or --preset, not both",
             )),
             (Some(path), None) => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    CliError::bad_input(format!(
-                        "{}: cannot read the scenario file: {e}",
-                        path.display()
-                    ))
-                })?;
+                let text = read_input(path, "scenario file")?;
                 Ok(Source {
                     origin: Origin::File(path.display().to_string()),
                     text,
@@ -151,6 +219,7 @@ fn join(prefix: &str, key: &str) -> String {
 #[derive(Debug, Clone)]
 pub struct Schema {
     entries: BTreeMap<String, Value>,
+    /// The default scenario as a TOML value, with the keys absent by default present.
     defaults: Value,
 }
 
@@ -158,7 +227,20 @@ impl Schema {
     /// The schema of [`Scenario`], from its default serialised, plus the keys absent by default
     /// (`receiver.load_cap`, `giver.joint_angles`, `receiver.joint_angles`).
     pub fn new() -> anyhow::Result<Schema> {
-        let defaults = Value::try_from(Scenario::default())?;
+        let mut defaults = Value::try_from(Scenario::default())?;
+        // Keys that are absent by default, with a value of their type.
+        let angles = Value::Array(vec![Value::Array(vec![Value::Float(0.0); 3]); 2]);
+        if let Value::Table(t) = &mut defaults {
+            for (hand, key, value) in [
+                ("receiver", "load_cap", Value::Float(0.0)),
+                ("giver", "joint_angles", angles.clone()),
+                ("receiver", "joint_angles", angles),
+            ] {
+                if let Some(Value::Table(h)) = t.get_mut(hand) {
+                    h.insert(key.into(), value);
+                }
+            }
+        }
         let mut entries = BTreeMap::new();
         fn walk(v: &Value, path: &str, out: &mut BTreeMap<String, Value>) {
             if !path.is_empty() {
@@ -179,12 +261,6 @@ impl Schema {
             }
         }
         walk(&defaults, "", &mut entries);
-        // Keys that are absent by default.
-        entries.insert("receiver.load_cap".into(), Value::Float(0.0));
-        let angles = Value::Array(vec![Value::Array(vec![Value::Float(0.0); 3]); 2]);
-        for key in ["giver.joint_angles", "receiver.joint_angles"] {
-            walk(&angles, key, &mut entries);
-        }
         Ok(Schema { entries, defaults })
     }
 
@@ -375,12 +451,248 @@ fn leaves(table: &Table, prefix: &str, out: &mut Vec<(String, Value)>) {
     }
 }
 
-/// Rewrites serde's type names as a user reads them.
-fn plain_expected(message: &str) -> String {
-    message
-        .replace("expected f64", "expected a number")
-        .replace("expected u64", "expected a whole number ≥ 0")
-        .replace("expected a boolean", "expected true or false")
+/// Most unknown keys listed one by one; the others are counted.
+pub const MAX_LISTED_UNKNOWN_KEYS: usize = 20;
+
+/// A number as a message shows it: its shortest round-trip digits, in exponent form when very
+/// small or large (`1e300`, never a 300-digit decimal).
+pub fn short_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `text` with every plain decimal number of 8 characters or more that is very small or large
+/// rewritten in exponent form (`100000000000` → `1e11`); other text is unchanged.
+pub fn short_numbers(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let starts_number = bytes[i].is_ascii_digit()
+            && (i == 0 || !(bytes[i - 1].is_ascii_alphanumeric() || b"_.".contains(&bytes[i - 1])));
+        if !starts_number {
+            let c = text[i..].chars().next().unwrap_or(' ');
+            out.push(c);
+            i += c.len_utf8();
+            continue;
+        }
+        let mut j = i;
+        while j < bytes.len() && (bytes[j].is_ascii_digit() || bytes[j] == b'.') {
+            j += 1;
+        }
+        let token = &text[i..j];
+        let followed = j < bytes.len() && (bytes[j].is_ascii_alphanumeric() || bytes[j] == b'_');
+        match token.parse::<f64>() {
+            Ok(v) if !followed && token.len() >= 8 => out.push_str(&short_number(v)),
+            _ => out.push_str(token),
+        }
+        i = j;
+    }
+    out
+}
+
+/// A TOML value as a message shows it: numbers in short form, strings quoted, long values cut.
+fn show_value(v: &Value) -> String {
+    fn write(v: &Value, out: &mut String) {
+        if out.len() > 200 {
+            return;
+        }
+        match v {
+            Value::Float(f) => out.push_str(&short_number(*f)),
+            Value::Array(items) => {
+                out.push('[');
+                for (k, item) in items.iter().enumerate() {
+                    if k > 0 {
+                        out.push_str(", ");
+                    }
+                    write(item, out);
+                }
+                out.push(']');
+            }
+            Value::Table(t) if t.is_empty() => out.push_str("{}"),
+            Value::Table(t) => {
+                out.push_str("{ ");
+                for (k, (key, item)) in t.iter().enumerate() {
+                    if k > 0 {
+                        out.push_str(", ");
+                    }
+                    out.push_str(&short_key(key));
+                    out.push_str(" = ");
+                    write(item, out);
+                }
+                out.push_str(" }");
+            }
+            other => out.push_str(&other.to_string()),
+        }
+    }
+    let mut out = String::new();
+    write(v, &mut out);
+    if out.chars().count() > 120 {
+        out = out.chars().take(100).collect::<String>() + "…";
+    }
+    out
+}
+
+/// A key as a message shows it: cut when it is very long.
+fn short_key(key: &str) -> String {
+    if key.chars().count() > 80 {
+        key.chars().take(60).collect::<String>() + "…"
+    } else {
+        key.to_owned()
+    }
+}
+
+/// The value at the dotted key `key` of `root`, if there is one.
+fn value_at<'a>(root: &'a Value, key: &str) -> Option<&'a Value> {
+    let mut v = root;
+    for seg in parse_key(key).ok()? {
+        v = v.as_table()?.get(&seg.name)?;
+        if let Some(i) = seg.index {
+            v = v.as_array()?.get(i)?;
+        }
+    }
+    Some(v)
+}
+
+/// What a value of the default's type is, in words.
+fn kind_of(default: &Value) -> String {
+    match default {
+        Value::Float(_) => "a number".into(),
+        Value::Integer(_) => "a whole number ≥ 0".into(),
+        Value::Boolean(_) => "true or false".into(),
+        Value::String(_) => "a string".into(),
+        Value::Datetime(_) => "a date".into(),
+        Value::Array(items) => {
+            let n = items.len();
+            match items.first() {
+                Some(Value::Table(t)) => format!(
+                    "an array of {n} tables, each with the keys {}",
+                    t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+                ),
+                Some(Value::Array(inner)) => {
+                    format!("an array of {n} arrays of {} numbers", inner.len())
+                }
+                _ => format!("an array of {n} numbers"),
+            }
+        }
+        Value::Table(t) => format!(
+            "a table with the keys {}",
+            t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// A type problem found by [`check_shape`]: the key, and the message after its source.
+struct ShapeProblem {
+    key: String,
+    text: String,
+}
+
+/// Compares the value given at `path` with the default's type, key by key and element by element,
+/// and records one problem per value of the wrong type or length (its children are not visited):
+/// one error per root cause, each with the full key path and its indices.
+fn check_shape(
+    given: &Value,
+    default: &Value,
+    path: &str,
+    schema: &Schema,
+    out: &mut Vec<ShapeProblem>,
+) {
+    let problem = |expected: String| ShapeProblem {
+        key: path.to_owned(),
+        text: format!("{path} = {}: expected {expected}", show_value(given)),
+    };
+    match (default, given) {
+        (Value::Float(_), Value::Float(_) | Value::Integer(_))
+        | (Value::Boolean(_), Value::Boolean(_))
+        | (Value::String(_), Value::String(_)) => {}
+        (Value::Integer(_), Value::Integer(i)) if *i >= 0 => {}
+        (Value::String(_), _) => out.push(problem(string_kind(schema, path))),
+        (Value::Array(d), Value::Array(g)) => {
+            if d.len() != g.len() {
+                out.push(problem(kind_of(default)));
+                return;
+            }
+            for (i, (d, g)) in d.iter().zip(g).enumerate() {
+                check_shape(g, d, &format!("{path}[{i}]"), schema, out);
+            }
+        }
+        (Value::Table(d), Value::Table(g)) => {
+            for (k, g) in g {
+                let key = join(path, k);
+                match d.get(k) {
+                    Some(d) => check_shape(g, d, &key, schema, out),
+                    None => {
+                        let segments = parse_key(&key).unwrap_or_default();
+                        out.push(ShapeProblem {
+                            key: key.clone(),
+                            text: format!(
+                                "unknown key `{}` (the nearest valid key is `{}`)",
+                                short_key(&key),
+                                schema.nearest(&segments)
+                            ),
+                        });
+                    }
+                }
+            }
+            // The tables of an array (links, placements) have no defaults of their own.
+            if path.ends_with(']') {
+                let missing: Vec<&str> = d
+                    .keys()
+                    .filter(|k| !g.contains_key(*k))
+                    .map(String::as_str)
+                    .collect();
+                if !missing.is_empty() {
+                    out.push(problem(format!(
+                        "{} (missing {})",
+                        kind_of(default),
+                        missing.join(", ")
+                    )));
+                }
+            }
+        }
+        _ => out.push(problem(kind_of(default))),
+    }
+}
+
+/// What the string at `path` may be: the variants serde lists for an enum, or any string.
+fn string_kind(schema: &Schema, path: &str) -> String {
+    let mut trial = schema.defaults.clone();
+    let (Ok(segments), Value::Table(t)) = (parse_key(path), &mut trial) else {
+        return "a string".into();
+    };
+    if set_key(t, &segments, &[], Value::String("\u{1}".into()), schema).is_err() {
+        return "a string".into();
+    }
+    match Scenario::deserialize(trial) {
+        Ok(_) => "a string".into(),
+        Err(e) => match e.message().split_once(", expected ") {
+            Some((_, variants)) => variants.lines().next().unwrap_or_default().to_owned(),
+            None => "a string".into(),
+        },
+    }
+}
+
+/// Rewrites a serde message as a user reads it: no Rust type names, numbers in short form.
+fn plain_message(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default();
+    // "unknown variant `x`, expected `a` or `b`": the value is shown already.
+    let text = match first.split_once("unknown variant ") {
+        Some((_, rest)) => match rest.split_once(", expected ") {
+            Some((_, variants)) => format!("expected {variants}"),
+            None => first.to_owned(),
+        },
+        None => first.to_owned(),
+    };
+    short_numbers(
+        &text
+            .replace("expected f64", "expected a number")
+            .replace("expected u64", "expected a whole number ≥ 0")
+            .replace("expected a boolean", "expected true or false"),
+    )
 }
 
 /// A parsed scenario and what is needed to say where its values came from.
@@ -393,21 +705,44 @@ pub struct Loaded {
     overrides: Vec<(String, String)>,
 }
 
+/// Whether key `a` is `b` or lies inside it (`a.b[1].c` inside `a.b`).
+fn within(a: &str, b: &str) -> bool {
+    a == b
+        || a.strip_prefix(b)
+            .is_some_and(|r| r.starts_with('.') || r.starts_with('['))
+}
+
 impl Loaded {
+    /// The `--set` argument that gave the value of `key` (or a table or array holding it, or a
+    /// value inside it), the last one when several did.
+    fn override_of(&self, key: &str) -> Option<&str> {
+        self.overrides
+            .iter()
+            .rev()
+            .find(|(k, _)| within(key, k) || within(k, key))
+            .map(|(_, arg)| arg.as_str())
+    }
+
+    /// Whether the user gave the value of `key` (a `--set`, or the file or preset names it or a
+    /// value inside it); a value not given is the default.
+    fn given(&self, key: &str) -> bool {
+        if self.override_of(key).is_some() || self.offsets.contains_key(key) {
+            return true;
+        }
+        // A value inside it: the first key after `key.` or `key[` in order.
+        [".", "["].iter().any(|sep| {
+            let inside = format!("{key}{sep}");
+            self.offsets
+                .range(inside.clone()..)
+                .next()
+                .is_some_and(|(k, _)| k.starts_with(&inside))
+        })
+    }
+
     /// Where the value of `key` came from: the `--set` that gave it, its position in the file, or
     /// the file alone (a default value).
     fn locate(&self, key: &str) -> String {
-        let related = |a: &str, b: &str| {
-            a == b
-                || a.strip_prefix(b)
-                    .is_some_and(|r| r.starts_with('.') || r.starts_with('['))
-        };
-        if let Some((_, arg)) = self
-            .overrides
-            .iter()
-            .rev()
-            .find(|(k, _)| related(key, k) || related(k, key))
-        {
+        if let Some(arg) = self.override_of(key) {
             return format!("--set {arg}");
         }
         let mut k = key.to_owned();
@@ -422,6 +757,12 @@ impl Loaded {
         }
     }
 
+    /// The scenario's value at `key` as a message shows it.
+    fn shown(&self, key: &str) -> Option<String> {
+        let value = Value::try_from(&self.scenario).ok()?;
+        value_at(&value, key).map(show_value)
+    }
+
     /// A bad-input error of one value, naming where it came from.
     pub fn bad_value(&self, key: &str, value: impl std::fmt::Display, expected: &str) -> CliError {
         self.invalid(vec![InvalidValue {
@@ -431,22 +772,83 @@ impl Loaded {
         }])
     }
 
-    /// The bad-input error of `errors`, each line naming where the value came from.
+    /// The bad-input error of `errors`, each line naming where the value came from, its value in
+    /// short form and what was expected. A value the user did not give is valid by itself (the
+    /// defaults and presets are), so its error follows from one they gave: when some given value
+    /// is at fault, only those are reported (one error per root cause); otherwise the error is
+    /// blamed on the given key its expectation names (`timeline.end` for the recording
+    /// interval), or says that the value is the default.
     pub fn invalid(&self, errors: Vec<InvalidValue>) -> CliError {
-        CliError::BadInput(
-            errors
-                .iter()
-                .map(|e| {
-                    format!(
-                        "{}: {} = {}: expected {}",
-                        self.locate(&e.key),
-                        e.key,
-                        e.value,
-                        e.expected
-                    )
-                })
-                .collect(),
-        )
+        let any_given = errors.iter().any(|e| self.given(&e.key));
+        let mut lines: Vec<String> = Vec::new();
+        // Defaults made invalid by values given elsewhere, grouped by what was expected.
+        let mut defaults: Vec<(String, Vec<String>)> = Vec::new();
+        for e in errors.iter().filter(|e| !any_given || self.given(&e.key)) {
+            let value = self
+                .shown(&e.key)
+                .unwrap_or_else(|| short_numbers(&e.value));
+            let expected = short_numbers(&e.expected);
+            if any_given {
+                lines.push(format!(
+                    "{}: {} = {value}: expected {expected}",
+                    self.locate(&e.key),
+                    e.key
+                ));
+            } else if let Some(cause) = self.cause_named_in(&e.expected, &e.key) {
+                lines.push(format!(
+                    "{}: {cause} = {} makes {} = {value} (the default) invalid: expected {expected}",
+                    self.locate(&cause),
+                    self.shown(&cause).unwrap_or_default(),
+                    e.key
+                ));
+            } else {
+                let item = format!("{} = {value}", e.key);
+                match defaults.iter_mut().find(|(x, _)| *x == expected) {
+                    Some((_, items)) => items.push(item),
+                    None => defaults.push((expected, vec![item])),
+                }
+            }
+        }
+        for (expected, items) in defaults {
+            let what = if items.len() == 1 {
+                "the default"
+            } else {
+                "the defaults"
+            };
+            lines.push(format!(
+                "{}: {} ({what}, made invalid by the values given): expected {expected}",
+                self.given_sources(),
+                items.join(", ")
+            ));
+        }
+        lines.dedup();
+        CliError::BadInput(lines)
+    }
+
+    /// The sources of the values given: the file or preset, and the `--set` arguments.
+    fn given_sources(&self) -> String {
+        let mut parts = Vec::new();
+        if self.source.origin != Origin::Default {
+            parts.push(self.source.at(None));
+        }
+        parts.extend(self.overrides.iter().map(|(_, arg)| format!("--set {arg}")));
+        if parts.is_empty() {
+            self.source.at(None)
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// The first key other than `key` that `text` names and the user gave.
+    fn cause_named_in(&self, text: &str, key: &str) -> Option<String> {
+        let schema = Schema::new().ok()?;
+        text.split(|c: char| !(c.is_ascii_alphanumeric() || "_.[]".contains(c)))
+            .map(|w| w.trim_matches('.'))
+            .filter(|w| w.contains('.') && *w != key)
+            .find(|w| {
+                parse_key(w).is_ok_and(|s| schema.get(&normalise(&s)).is_some()) && self.given(w)
+            })
+            .map(str::to_owned)
     }
 
     /// Compiles the scenario into a simulation ([`Scenario::build`]: validation, then the
@@ -465,7 +867,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
         CliError::bad_input(format!(
             "{}: TOML syntax error: {}",
             at(e.span().map(|s| s.start)),
-            e.message()
+            short_numbers(e.message())
         ))
     })?;
     let mut offsets = BTreeMap::new();
@@ -474,23 +876,39 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
         CliError::bad_input(format!(
             "{}: TOML syntax error: {}",
             at(e.span().map(|s| s.start)),
-            e.message()
+            short_numbers(e.message())
         ))
     })?;
-    // Unknown keys in the file.
+    // Unknown keys in the file, in the file's order: the first ones with the nearest valid key,
+    // then a count (each is found in one pass; only the listed ones are located and matched).
     let mut unknown = Vec::new();
     unknown_keys(&table, "", &schema, &mut unknown);
+    let mut unknown: Vec<(Option<usize>, String)> = unknown
+        .into_iter()
+        .map(|key| (offsets.get(&key).copied(), key))
+        .collect();
+    unknown.sort();
     let mut problems: Vec<String> = unknown
         .iter()
-        .map(|key| {
+        .take(MAX_LISTED_UNKNOWN_KEYS)
+        .map(|(offset, key)| {
             let segments = parse_key(key).unwrap_or_default();
             format!(
-                "{}: unknown key `{key}` (the nearest valid key is `{}`)",
-                at(offsets.get(key).copied()),
+                "{}: unknown key `{}` (the nearest valid key is `{}`)",
+                at(*offset),
+                short_key(key),
                 schema.nearest(&segments)
             )
         })
         .collect();
+    if unknown.len() > MAX_LISTED_UNKNOWN_KEYS {
+        problems.push(format!(
+            "{}: and {} more unknown keys ({} in all)",
+            source.at(None),
+            unknown.len() - MAX_LISTED_UNKNOWN_KEYS,
+            unknown.len()
+        ));
+    }
     // A file that does not name its scenario is named after the file.
     if let Origin::File(path) = &source.origin {
         if !table.contains_key("name") {
@@ -543,7 +961,25 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
     if !problems.is_empty() {
         return Err(CliError::BadInput(problems));
     }
-    // Types: on failure, find the value at fault by trying each leaf alone over the defaults.
+    // Types, against the defaults' types: one error per value of the wrong type or length.
+    let mut shape = Vec::new();
+    check_shape(
+        &Value::Table(table.clone()),
+        &schema.defaults,
+        "",
+        &schema,
+        &mut shape,
+    );
+    if !shape.is_empty() {
+        return Err(CliError::BadInput(
+            shape
+                .iter()
+                .map(|p| format!("{}: {}", loaded.locate(&p.key), p.text))
+                .collect(),
+        ));
+    }
+    // What the types allow but the scenario does not (an unknown variant of a string, say):
+    // find the value at fault by trying each leaf alone over the defaults.
     loaded.scenario = match Scenario::deserialize(Value::Table(table.clone())) {
         Ok(s) => s,
         Err(whole) => {
@@ -559,11 +995,11 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
                     continue;
                 }
                 if let Err(e) = Scenario::deserialize(trial) {
-                    let message = e.message().lines().next().unwrap_or_default().to_owned();
                     problems.push(format!(
-                        "{}: {key} = {value}: {}",
+                        "{}: {key} = {}: {}",
                         loaded.locate(&key),
-                        plain_expected(&message)
+                        show_value(&value),
+                        plain_message(e.message())
                     ));
                 }
             }
@@ -572,7 +1008,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
                 problems.push(format!(
                     "{}: {}",
                     loaded.source.at(None),
-                    plain_expected(text.trim())
+                    plain_message(text.trim())
                 ));
             }
             return Err(CliError::BadInput(problems));

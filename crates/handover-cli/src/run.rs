@@ -80,6 +80,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    crate::output::remove_earlier_outputs(&dir)?;
     // A summary left by an earlier run would make this run's partial outputs look complete.
     match std::fs::remove_file(dir.join("summary.json")) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {

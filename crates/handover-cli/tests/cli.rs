@@ -519,7 +519,7 @@ fn record_interval_too_small_for_memory_is_bad_input() {
         &["run", "--set", "simulation.record_interval=1e-9"],
         &[
             "--set simulation.record_interval=1e-9",
-            "simulation.record_interval = 0.000000001",
+            "simulation.record_interval = 1e-9",
             "an interval of at least",
         ],
     );

@@ -1,5 +1,6 @@
 //! The output files of a run, one format per file behind one trait, each written atomically.
 
+mod clean;
 mod events_csv;
 pub mod figures;
 mod plot_png;
@@ -7,6 +8,7 @@ mod plot_svg;
 mod summary_json;
 mod trajectory_csv;
 
+pub use clean::{output_names, remove_earlier_outputs};
 pub use events_csv::{event_detail, event_kind, EventsCsv, EVENTS_HEADER};
 pub use figures::Figure;
 pub use plot_png::PlotPng;
