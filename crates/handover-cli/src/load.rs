@@ -2,11 +2,17 @@
 //! problem reported as where (file, line and column, or the `--set` argument), which key, which
 //! value and what was expected.
 //!
-//! The pipeline: parse the TOML (syntax errors with line and column), check every key against
-//! the schema (the dotted paths of `Scenario::default()` serialised, plus `receiver.load_cap`;
-//! an unknown key names the nearest valid one), apply the overrides to the document's table,
-//! deserialise [`Scenario`] (a wrong type names its key), then [`Scenario::validate`] (ranges and
-//! the timeline) and, in [`Loaded::build`], [`Scenario::build`] (reachable placements).
+//! The pipeline: read the file ([`read_input`]: regular files of at most [`MAX_INPUT_BYTES`]
+//! only), parse the TOML (syntax errors with line and column), check every key against the
+//! schema (the dotted paths of `Scenario::default()` serialised, plus the keys absent by default;
+//! an unknown key names the nearest valid one; the first [`MAX_LISTED_UNKNOWN_KEYS`] are listed,
+//! the others counted), apply the overrides to the document's table, check each value's type
+//! against the default's (one error per value of the wrong type, with its full key and indices),
+//! deserialise [`Scenario`] (an unknown variant names its key), then [`Scenario::validate`]
+//! (ranges and the timeline) and, in [`Loaded::build`], [`Scenario::build`] (reachable
+//! placements). [`Loaded::invalid`] turns the library's errors into messages: values in short
+//! form, only the values the user gave when one of them is at fault, and a default made invalid
+//! by a given value blamed on that value.
 
 use crate::error::CliError;
 use crate::presets;
@@ -695,6 +701,18 @@ fn plain_message(message: &str) -> String {
     )
 }
 
+/// Rewrites a TOML parser message as a user reads it: an integer beyond TOML's 64 bits is said
+/// so (not "u64 value was too large" nor "invalid type: integer … as i128").
+fn plain_syntax(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default();
+    if first.contains("value was too large") || first.contains(" as i128") {
+        return "integer out of range: a TOML integer lies between -2^63 and 2^63 - 1 (write a \
+                number with a decimal point or an exponent for a float)"
+            .into();
+    }
+    short_numbers(first)
+}
+
 /// A parsed scenario and what is needed to say where its values came from.
 #[derive(Debug, Clone)]
 pub struct Loaded {
@@ -867,7 +885,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
         CliError::bad_input(format!(
             "{}: TOML syntax error: {}",
             at(e.span().map(|s| s.start)),
-            short_numbers(e.message())
+            plain_syntax(e.message())
         ))
     })?;
     let mut offsets = BTreeMap::new();
@@ -876,7 +894,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
         CliError::bad_input(format!(
             "{}: TOML syntax error: {}",
             at(e.span().map(|s| s.start)),
-            short_numbers(e.message())
+            plain_syntax(e.message())
         ))
     })?;
     // Unknown keys in the file, in the file's order: the first ones with the nearest valid key,
