@@ -702,10 +702,11 @@ fn plain_message(message: &str) -> String {
 }
 
 /// Rewrites a TOML parser message as a user reads it: an integer beyond TOML's 64 bits is said
-/// so (not "u64 value was too large" nor "invalid type: integer … as i128").
+/// so (not "u64 value was too large" nor "invalid type: integer … as i128" or "as u128").
 fn plain_syntax(message: &str) -> String {
     let first = message.lines().next().unwrap_or_default();
-    if first.contains("value was too large") || first.contains(" as i128") {
+    let integer = first.starts_with("invalid type: integer") && first.contains(" as ");
+    if integer || first.contains("value was too large") || first.contains("value was too small") {
         return "integer out of range: a TOML integer lies between -2^63 and 2^63 - 1 (write a \
                 number with a decimal point or an exponent for a float)"
             .into();
@@ -1121,6 +1122,45 @@ mod tests {
         let m = message(load_text("", &["contact.mu=-0.5"]));
         assert!(
             m.contains("--set contact.mu=-0.5: contact.mu = -0.5"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn long_decimals_become_short_and_other_text_stays() {
+        let long = format!("at or after t_0 ({} s)", 1e300);
+        assert_eq!(short_numbers(&long), "at or after t_0 (1e300 s)");
+        assert_eq!(short_numbers("0.000000001 and 0.0000001"), "1e-9 and 1e-7");
+        for kept in [
+            "fingers.links[1].mass = 0.007334576040682363",
+            "unknown key `k_123456789012`",
+            "1.8e19 and 2^63 - 1 and 12345",
+            "b-1000000000100000000000000ehaviour",
+        ] {
+            assert_eq!(short_numbers(kept), kept);
+        }
+        assert_eq!(short_number(-1e300), "-1e300");
+        assert_eq!(short_number(0.5), "0.5");
+    }
+
+    #[test]
+    fn a_default_made_invalid_by_a_file_value_is_not_reported_beside_it() {
+        // One NaN height makes every contact height's range NaN: one error, at the height.
+        let m = message(load_text("[object]\nheight = nan\n", &[]));
+        assert_eq!(
+            m,
+            "s.toml:2:1: object.height = NaN: expected a positive number"
+        );
+        // A valid height that leaves the default contact heights off the faces: one line.
+        let m = message(load_text("[object]\nheight = 0.001\n", &[]));
+        assert_eq!(m.lines().count(), 1, "{m}");
+        assert!(
+            m.starts_with("s.toml: giver.placements[0].contact_height = "),
+            "{m}"
+        );
+        assert!(m.contains("receiver.placements[1].contact_height"), "{m}");
+        assert!(
+            m.contains("(the defaults, made invalid by the values given)"),
             "{m}"
         );
     }

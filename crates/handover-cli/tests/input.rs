@@ -259,6 +259,12 @@ fn a_wrong_type_in_an_array_of_tables_keeps_its_index() {
             path.display()
         )
     );
+    let err = set_errors("fingers.links[1].mass={a=1}");
+    assert_eq!(
+        err,
+        ["error: --set fingers.links[1].mass={a=1}: fingers.links[1].mass = { a = 1 }: expected a \
+          number"]
+    );
     let err = set_errors("fingers.links[1]=3");
     assert_eq!(
         err,
