@@ -59,8 +59,14 @@ fn scenario_corpus() -> Vec<String> {
     v
 }
 
+/// The seed sweeps: the corpus's and the shipped ones.
 fn sweep_corpus() -> Vec<String> {
-    read_dir_texts(&corpus_dir().join("sweeps"), &["base.toml"])
+    let mut v = read_dir_texts(&corpus_dir().join("sweeps"), &["base.toml"]);
+    v.extend(read_dir_texts(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sweeps"),
+        &[],
+    ));
+    v
 }
 
 fn set_corpus() -> Vec<String> {
