@@ -60,6 +60,32 @@ fn a_fifo_is_refused_without_blocking() {
 }
 
 #[test]
+fn a_sweep_whose_base_is_a_fifo_is_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let made = std::process::Command::new("mkfifo")
+        .arg(dir.path().join("base.toml"))
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let sweep = dir.path().join("s.toml");
+    std::fs::write(
+        &sweep,
+        "base = { file = \"base.toml\" }\n[[vary]]\nkey = \"object.mass\"\nvalues = [0.1]\n",
+    )
+    .unwrap();
+    let err = refused(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("base.toml: cannot read the scenario file: it is a FIFO"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_device_and_a_directory_are_refused_without_reading() {
     let err = refused(&["check", "/dev/zero"]);
     assert!(
