@@ -36,7 +36,7 @@ import pandas as pd
 import polars as pl
 
 # Columns that hold text; every other column is numeric.
-TEXT_PREFIXES = ("contact_mode_", "kind", "detail", "outcome", "error")
+TEXT_PREFIXES = ("contact_mode_", "kind", "detail", "outcome", "error", "sweep_hash")
 # Columns that hold whole numbers.
 INTEGER_COLUMNS = ("sample", "steps")
 

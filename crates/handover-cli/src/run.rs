@@ -80,18 +80,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
-    // A summary left by an earlier run would make this run's partial outputs look complete.
-    match std::fs::remove_file(dir.join("summary.json")) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(anyhow::Error::from(e)
-                .context(format!(
-                    "cannot replace {}",
-                    dir.join("summary.json").display()
-                ))
-                .into())
-        }
-        _ => {}
-    }
+    // The outputs of an earlier run (a summary left there would make this run's partial
+    // outputs look complete).
+    crate::output::remove_earlier_outputs(&dir)?;
     let progress = progress_bar(scenario.timeline.end);
     let mut recorder = Recorder::new(sim.model, progress.clone());
     let start_time = sim.state.time;

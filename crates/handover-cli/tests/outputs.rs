@@ -212,7 +212,7 @@ fn sweep_results_floats_read_as_floats_and_match_the_run_of_the_same_sample() {
         "results.csv",
         &header,
         &rows,
-        &["sample", "outcome", "error", "steps"],
+        &["sample", "outcome", "error", "steps", "sweep_hash"],
     );
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     assert_eq!(&rows[0][col("receiver.load_cap")], "0.0");

@@ -586,7 +586,7 @@ fn resume_refuses_a_changed_sweep_and_surplus_rows() {
     let manifest: serde_json::Value =
         serde_json::from_str(&read(&out.join("manifest.json"))).unwrap();
     let hash = manifest["sweep_hash"].as_str().unwrap().to_owned();
-    assert_eq!(hash.len(), 16);
+    assert_eq!(hash.len(), "sha256:".len() + 16);
     assert!(before.lines().next().unwrap().ends_with(",sweep_hash"));
     assert!(before
         .lines()

@@ -65,7 +65,7 @@ pub struct Sweep {
     pub count: usize,
     /// Number of samples as a float, exact or not (a grid of 10⁵⁰ points).
     pub count_f64: f64,
-    /// The sweep's hash: 16 hex digits of SHA-256 over the hashes of the sweep file and of the
+    /// The sweep's hash: `sha256:` and 16 hex digits of SHA-256 over the hashes of the sweep file and of the
     /// base scenario as resolved (every key with its value). Empty until computed.
     pub hash: String,
     /// SHA-256 of the sweep file's text (hex).
@@ -140,8 +140,7 @@ fn schema_form(key: &str) -> String {
 impl Sweep {
     /// Reads and checks a sweep file, resolves its base and computes the sweep's hash.
     pub fn read(path: &Path) -> Result<Sweep, CliError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| bad(path, format!("cannot read the sweep file: {e}")))?;
+        let text = crate::load::read_input(path, "sweep file")?;
         let spec = SweepSpec::parse(path, &text)?;
         let in_file = |e: CliError| match e {
             CliError::BadInput(lines) => CliError::BadInput(
@@ -187,7 +186,8 @@ impl Sweep {
         sweep.file_sha256 = sha256_hex(sweep.text.as_bytes());
         sweep.base_sha256 = sha256_hex(resolved_text.as_bytes());
         let both = format!("{}\n{}\n", sweep.file_sha256, sweep.base_sha256);
-        sweep.hash = sha256_hex(both.as_bytes())[..16].to_owned();
+        // Prefixed, so that no reader takes the column for a number (`12e4…` parses as a float).
+        sweep.hash = format!("sha256:{}", &sha256_hex(both.as_bytes())[..16]);
         Ok(sweep)
     }
 
