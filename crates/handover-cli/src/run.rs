@@ -94,19 +94,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     }
     let progress = progress_bar(scenario.timeline.end);
     let mut recorder = Recorder::new(sim.model, progress.clone());
-    let start_time = sim.state.time;
     let clock = Instant::now();
     let report = sim.run(&mut recorder);
     let wall_time = clock.elapsed().as_secs_f64();
     progress.finish_and_clear();
-    let summary = Summary::new(
-        scenario,
-        &sim,
-        &report,
-        &recorder.rows,
-        start_time,
-        wall_time,
-    );
+    let summary = Summary::new(scenario, &sim, &report, wall_time);
     let record = RunRecord {
         summary: &summary,
         rows: &recorder.rows,

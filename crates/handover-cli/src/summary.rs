@@ -1,12 +1,9 @@
 //! The result of a run: what `summary.json` holds and the one-screen summary prints.
 
-use crate::record::Row;
-use handover::analysis::{self, Outcome};
-use handover::control::HandMode;
+use handover::analysis::{Outcome, RunMetrics};
 use handover::model::FINGERS;
 use handover::scenario::Scenario;
-use handover::sim::{Event, EventKind, ModeReason, Report, Simulation, Termination};
-use handover::strategy::{GiverPhase, PhaseChange};
+use handover::sim::{Report, Simulation, Termination};
 use serde::Serialize;
 
 /// The final state's estimates and pose.
@@ -50,8 +47,8 @@ pub struct Summary {
     /// The final state.
     #[serde(rename = "final")]
     pub final_state: Final,
-    /// Largest |force angle| of each finger 1–4 over the recorded instants, null for a finger
-    /// that never touched [deg].
+    /// Largest |force angle| of each finger 1–4 over the ends of the accepted steps
+    /// ([`RunMetrics::max_force_angle`]), null for a finger that never touched [deg].
     pub max_force_angle_deg: [Option<f64>; FINGERS],
     /// Largest position-level constraint violation found before a projection [m].
     pub max_constraint_violation: f64,
@@ -68,82 +65,45 @@ pub struct Summary {
     pub scenario: Scenario,
 }
 
-/// The time of the first event that `pick` accepts.
-pub fn first_event(events: &[Event], pick: impl Fn(&EventKind) -> bool) -> Option<f64> {
-    events.iter().find(|e| pick(&e.kind)).map(|e| e.time)
-}
-
 impl Summary {
-    /// The summary of a finished (or failed) run of `scenario`, started at `start_time`.
+    /// The summary of a finished (or failed) run of `scenario`: the run's metrics
+    /// ([`RunMetrics`]) with the scenario, the counters and the wall time.
     pub fn new(
         scenario: &Scenario,
         sim: &Simulation,
         report: &Report,
-        rows: &[Row],
-        start_time: f64,
         wall_time_s: f64,
     ) -> Summary {
-        let outcome = analysis::outcome(sim, report);
+        let m = RunMetrics::of(sim, report);
         let (termination, error) = match &report.termination {
             Termination::EndTime => ("end_time", None),
             Termination::Dropped => ("dropped", None),
-            Termination::Failed(e) => ("failed", Some(format!("the simulation failed: {e}"))),
+            Termination::Failed(e) => (
+                "failed",
+                Some(format!("the simulation failed: {}", scenario.explain(e))),
+            ),
         };
-        let failed = error.is_some();
-        let estimate =
-            |hand: usize| sim.hands[hand].mass_estimate(&sim.state.hand_measurement(hand).angles);
-        let giver_grasping = matches!(sim.hands[0].mode, HandMode::Grasp);
-        let mut max_angle = [None::<f64>; FINGERS];
-        for row in rows {
-            for (i, a) in row.force_angle.iter().enumerate() {
-                if let Some(a) = a {
-                    let deg = a.abs().to_degrees();
-                    max_angle[i] = Some(max_angle[i].map_or(deg, |m| m.max(deg)));
-                }
-            }
-        }
-        let p = sim.state.object_position();
         Summary {
             name: scenario.name.clone(),
-            outcome,
+            outcome: m.outcome,
             error,
             termination,
-            end_time: report.end_time,
-            giver_release_time: sim.giver.release_time,
-            receiver_cue_time: sim.receiver.and_then(|r| r.strategy.cue_time),
-            receiver_contact_time: first_event(&report.events, |k| {
-                matches!(
-                    k,
-                    EventKind::Contact {
-                        reason: ModeReason::Placed,
-                        ..
-                    }
-                )
-            }),
-            transfer_start_time: first_event(&report.events, |k| {
-                matches!(
-                    k,
-                    EventKind::Phase(PhaseChange::Giver(
-                        GiverPhase::Following | GiverPhase::Ramping
-                    ))
-                )
-            }),
-            settle_time: match report.last_motion {
-                _ if failed => None,
-                None => Some(start_time),
-                Some(t) if t < report.end_time => Some(t),
-                Some(_) => None,
-            },
+            end_time: m.end_time,
+            giver_release_time: m.giver_release_time,
+            receiver_cue_time: m.receiver_cue_time,
+            receiver_contact_time: m.receiver_contact_time,
+            transfer_start_time: m.transfer_start_time,
+            settle_time: m.settle_time,
             final_state: Final {
-                giver_mass_estimate: if giver_grasping { estimate(0) } else { None },
-                receiver_mass_estimate: sim.receiver.and(estimate(1)),
-                object_pose: [p.x, p.y, sim.state.object_angle()],
+                giver_mass_estimate: m.giver_mass_estimate,
+                receiver_mass_estimate: m.receiver_mass_estimate,
+                object_pose: m.object_pose,
             },
-            max_force_angle_deg: max_angle,
-            max_constraint_violation: report.stats.max_constraint_violation,
-            max_unmodelled_overlap: report.stats.max_unmodelled_overlap,
-            steps: report.stats.steps,
-            evaluations: report.stats.evaluations,
+            max_force_angle_deg: m.max_force_angle_deg(),
+            max_constraint_violation: m.max_constraint_violation,
+            max_unmodelled_overlap: m.max_unmodelled_overlap,
+            steps: m.steps,
+            evaluations: m.evaluations,
             wall_time_s,
             scenario: scenario.clone(),
         }

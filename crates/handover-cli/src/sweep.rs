@@ -31,8 +31,9 @@
 use crate::error::CliError;
 use crate::load::{load, Source};
 use anyhow::Context;
-use handover::analysis::{outcome, Outcome};
+use handover::analysis::{Outcome, RunMetrics};
 use handover::sim::{NoObserver, Termination};
+use handover::strategy::SplitMix64;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -149,16 +150,6 @@ pub struct Sweep {
     grids: Vec<Vec<toml::Value>>,
 }
 
-/// SplitMix64 step: a uniform number in [0, 1).
-fn uniform01(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
-}
-
 fn bad(file: &Path, message: impl std::fmt::Display) -> CliError {
     CliError::bad_input(format!("{}: {message}", file.display()))
 }
@@ -190,18 +181,15 @@ impl Vary {
     }
 
     /// One random draw of this key.
-    fn draw(&self, state: &mut u64) -> toml::Value {
+    fn draw(&self, rng: &mut SplitMix64) -> toml::Value {
         if let Some([lo, hi]) = self.uniform {
-            return toml::Value::Float(lo + (hi - lo) * uniform01(state));
+            return toml::Value::Float(lo + (hi - lo) * rng.uniform());
         }
         if let Some([mean, sd]) = self.normal {
-            let u1 = uniform01(state).max(1e-300);
-            let u2 = uniform01(state);
-            let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-            return toml::Value::Float(mean + sd * z);
+            return toml::Value::Float(mean + sd * rng.normal());
         }
         let values = self.values.as_deref().unwrap_or(&[]);
-        let k = ((uniform01(state) * values.len() as f64) as usize).min(values.len() - 1);
+        let k = ((rng.uniform() * values.len() as f64) as usize).min(values.len() - 1);
         values[k].clone()
     }
 
@@ -356,14 +344,15 @@ impl Sweep {
                 .iter()
                 .enumerate()
                 .map(|(j, v)| {
-                    let mut state = self
-                        .spec
-                        .seed
-                        .wrapping_mul(0x2545_F491_4F6C_DD1D)
-                        .wrapping_add((index as u64) << 16)
-                        .wrapping_add(j as u64);
-                    uniform01(&mut state);
-                    v.draw(&mut state)
+                    let mut rng = SplitMix64::new(
+                        self.spec
+                            .seed
+                            .wrapping_mul(0x2545_F491_4F6C_DD1D)
+                            .wrapping_add((index as u64) << 16)
+                            .wrapping_add(j as u64),
+                    );
+                    rng.uniform();
+                    v.draw(&mut rng)
                 })
                 .collect(),
         }
@@ -430,41 +419,26 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
         sim.options.record_interval = None;
         let report = sim.run(&mut NoObserver);
         let error = match &report.termination {
-            Termination::Failed(e) => e.to_string(),
+            Termination::Failed(e) => loaded.scenario.explain(e),
             _ => String::new(),
         };
-        let name = outcome(&sim, &report).map_or("error", Outcome::name);
-        // Empty for a finger that never touched (its largest angle stayed exactly zero).
-        let angles = |i: usize| {
-            let a = report.stats.max_force_angle[i];
-            (a > 0.0).then(|| a.to_degrees())
-        };
-        let settle = match report.last_motion {
-            None => Some(0.0),
-            Some(t) if t < report.end_time => Some(t),
-            _ => None,
-        };
-        let estimate = |h: usize| {
-            sim.hands[h].mass_estimate(&[
-                sim.state.joint_angles(2 * h),
-                sim.state.joint_angles(2 * h + 1),
-            ])
-        };
+        let m = RunMetrics::of(&sim, &report);
+        let angles = m.max_force_angle_deg();
         Ok(vec![
-            name.to_string(),
+            m.outcome.map_or("error", Outcome::name).to_string(),
             error,
-            cell(sim.giver.release_time),
-            cell(sim.receiver.and_then(|r| r.strategy.cue_time)),
-            cell(settle),
-            cell(estimate(0)),
-            cell(estimate(1)),
-            cell(angles(0)),
-            cell(angles(1)),
-            cell(angles(2)),
-            cell(angles(3)),
-            cell(Some(report.stats.max_constraint_violation)),
-            report.stats.steps.to_string(),
-            cell(Some(report.end_time)),
+            cell(m.giver_release_time),
+            cell(m.receiver_cue_time),
+            cell(m.settle_time),
+            cell(m.giver_mass_estimate),
+            cell(m.receiver_mass_estimate),
+            cell(angles[0]),
+            cell(angles[1]),
+            cell(angles[2]),
+            cell(angles[3]),
+            cell(Some(m.max_constraint_violation)),
+            m.steps.to_string(),
+            cell(Some(m.end_time)),
         ])
     })();
     match result {

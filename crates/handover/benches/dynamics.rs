@@ -16,76 +16,22 @@
 //! can be read off.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
-use handover::dynamics::{self, DynamicsError, Evaluation};
-use handover::integrate::{dopri5_step, Tolerance};
-use handover::model::{DOF, FINGERS, OBJECT};
+use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
+use handover::dynamics::{self, Evaluation};
+use handover::integrate::dopri5_step;
+use handover::model::{Hand, FINGERS, OBJECT};
 use handover::scenario::{BehaviourSpec, Scenario};
-use handover::sim::{NoObserver, Simulation, Vector, N};
-use handover::state::State;
+use handover::sim::{NoObserver, Simulation, Vector};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::{grasp, torques, Grasp};
-
-/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures]; the
-/// dynamics are written into the scratch evaluation `e`, as the simulation does.
-fn vector_field(
-    g: &Grasp,
-    t: f64,
-    y: &Vector,
-    e: &mut Evaluation,
-) -> Result<Vector, DynamicsError> {
-    let mut s = g.state;
-    s.time = t;
-    s.position = y.fixed_rows::<DOF>(0).into_owned();
-    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
-    let m = [s.hand_measurement(0), s.hand_measurement(1)];
-    let u = [g.hands[0].update(&m[0]), g.hands[1].update(&m[1])];
-    let tau = [
-        u[0].torques[0],
-        u[0].torques[1],
-        u[1].torques[0],
-        u[1].torques[1],
-    ];
-    dynamics::evaluate_into(&g.model, &s, &tau, e)?;
-    let mut dy = Vector::zeros();
-    dy.fixed_rows_mut::<DOF>(0).copy_from(&s.velocity);
-    dy.fixed_rows_mut::<DOF>(DOF).copy_from(&e.acceleration);
-    dy[2 * DOF] = (0..FINGERS)
-        .map(|i| tau[i].dot(&s.joint_rates(i)))
-        .sum::<f64>();
-    dy[2 * DOF + 1] = e.friction_power;
-    dy[2 * DOF + 2] = g.hands[0].damping_power(&m[0]) + g.hands[1].damping_power(&m[1]);
-    Ok(dy)
-}
-
-fn initial_vector(state: &State) -> Vector {
-    let mut y = Vector::zeros();
-    y.fixed_rows_mut::<DOF>(0).copy_from(&state.position);
-    y.fixed_rows_mut::<DOF>(DOF).copy_from(&state.velocity);
-    y
-}
-
-fn tolerance() -> Tolerance<N> {
-    let o = handover::sim::Options::default();
-    let mut absolute = Vector::repeat(o.position_tolerance);
-    for k in DOF..2 * DOF {
-        absolute[k] = o.velocity_tolerance;
-    }
-    for k in 2 * DOF..N {
-        absolute[k] = 1e-9;
-    }
-    Tolerance {
-        relative: o.relative_tolerance,
-        absolute,
-    }
-}
+use common::grasp;
 
 fn bench_grasp(c: &mut Criterion) {
     let g = grasp(false);
-    let tau = torques(&g.hands, &g.state);
+    let tau = g.torques();
     let mut group = c.benchmark_group("grasp");
     group
         .warm_up_time(Duration::from_secs(1))
@@ -108,19 +54,30 @@ fn bench_grasp(c: &mut Criterion) {
         })
     });
 
-    let m = g.state.hand_measurement(0);
+    let m = g.state.hand_measurement(Hand::Giver);
     group.bench_function("controller_update", |b| {
         b.iter(|| black_box(&g.hands[0]).update(black_box(&m)))
     });
 
     // Both hands and the dynamics: one evaluation of the closed loop's vector field.
-    let y0 = initial_vector(&g.state);
+    let y0 = vector_of(&g.state, &[0.0; 3]);
+    let mut workspace = ClosedLoop::zeroed();
     group.bench_function("vector_field", |b| {
-        b.iter(|| vector_field(black_box(&g), 0.0, black_box(&y0), &mut scratch))
+        b.iter(|| {
+            vector_field(
+                black_box(&g.model),
+                black_box(&g.hands),
+                black_box(&g.state),
+                0.0,
+                black_box(&y0),
+                &mut workspace,
+            )
+        })
     });
 
-    let tol = tolerance();
-    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y, &mut scratch);
+    let tol = handover::sim::Options::default().tolerance();
+    let mut f =
+        |t: f64, y: &Vector| vector_field(&g.model, &g.hands, &g.state, t, y, &mut workspace);
     let dy0 = f(0.0, &y0).expect("the grasp evaluates");
     group.bench_function("dopri5_step", |b| {
         b.iter(|| {

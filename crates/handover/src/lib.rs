@@ -20,6 +20,8 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod closed_loop;
+pub mod contact;
 pub mod control;
 pub mod dynamics;
 pub mod integrate;

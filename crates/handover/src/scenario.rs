@@ -2,7 +2,7 @@
 //! the compilation of a scenario into a [`Simulation`] (the presets are the CLI's, files under
 //! `scenarios/`).
 //!
-//! Every key has a default (the paper's value, MODEL.md §8), so a scenario file names only what
+//! Every key has a default (the paper's value, docs/model.md, "Defaults"), so a scenario file names only what
 //! it changes. Parsing is from strings: the library does no I/O.
 
 use crate::control::{GraspController, GraspGains, OpeningGains};
@@ -10,7 +10,7 @@ use crate::model::{Finger, Friction, Link, Model, ObjectParams, FINGERS};
 use crate::placement::{
     placed_state, table_ii_joints, Placement, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
 };
-use crate::sim::{Options, ReceiverSetup, Simulation};
+use crate::sim::{Options, ReceiverSetup, SimError, Simulation};
 use crate::strategy::{
     Giver, GiverParams, GiverStrategyKind, Receiver, ReceiverBehaviour, ReceiverParams,
 };
@@ -824,6 +824,34 @@ impl Scenario {
                     mu: self.contact.mu,
                 },
             },
+        }
+    }
+
+    /// The message of a failed run in this scenario's keys: a receiver that cannot be placed at
+    /// t_0 is named by `receiver.placements[k]` or `receiver.joint_angles[k]` with its value;
+    /// every other failure as the simulation states it.
+    pub fn explain(&self, error: &SimError) -> String {
+        let SimError::Placement {
+            time,
+            finger,
+            explicit,
+            reason,
+        } = error
+        else {
+            return error.to_string();
+        };
+        let k = finger.saturating_sub(2).min(1);
+        let r = &self.receiver;
+        match (explicit, r.joint_angles) {
+            (true, Some(angles)) => format!(
+                "at t = {time:.6} s: receiver.joint_angles[{k}] = {:?}: expected {reason}",
+                angles[k]
+            ),
+            _ => format!(
+                "at t = {time:.6} s: receiver.placements[{k}] = {}: expected a placement the \
+                 finger can reach on the object as it is at t_0 ({reason})",
+                placement_text(&r.placements[k])
+            ),
         }
     }
 

@@ -4,7 +4,7 @@
 //! Layout of x ∈ R¹⁵ (and of ẋ): `[q_1 (0..3), q_2 (3..6), q_3 (6..9), q_4 (9..12), x_o (12),
 //! y_o (13), θ_o (14)]`; joint angles in rad, object position in m, θ_o in rad.
 
-use crate::model::{FINGERS, OBJECT};
+use crate::model::{Hand, FINGERS, OBJECT};
 use nalgebra::{SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +48,7 @@ impl SlipDirection {
     }
 }
 
-/// The mode of one contact (MODEL.md §5).
+/// The mode of one contact (docs/model.md, "Contact modes").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ContactMode {
@@ -116,9 +116,9 @@ impl State {
         self.velocity.fixed_rows_mut::<3>(3 * i).copy_from(qd);
     }
 
-    /// What hand `hand` (0 giver, 1 receiver) measures: its joint angles and rates, and time.
-    pub fn hand_measurement(&self, hand: usize) -> crate::control::HandMeasurement {
-        let (a, b) = (2 * hand, 2 * hand + 1);
+    /// What `hand` measures: its joint angles and rates, and time.
+    pub fn hand_measurement(&self, hand: Hand) -> crate::control::HandMeasurement {
+        let [a, b] = hand.fingers();
         crate::control::HandMeasurement {
             time: self.time,
             angles: [self.joint_angles(a), self.joint_angles(b)],
@@ -144,6 +144,20 @@ impl State {
     /// Object angular velocity θ̇_o [rad/s].
     pub fn object_angular_velocity(&self) -> f64 {
         self.velocity[OBJECT + 2]
+    }
+
+    /// Largest joint rate of an unlocked finger or object speed [rad/s, m/s].
+    pub fn max_speed(&self) -> f64 {
+        let mut v: f64 = self
+            .object_velocity()
+            .amax()
+            .max(self.object_angular_velocity().abs());
+        for i in 0..FINGERS {
+            if !self.locked[i] {
+                v = v.max(self.joint_rates(i).amax());
+            }
+        }
+        v
     }
 
     /// Sets the object pose (p_o, θ_o).

@@ -12,33 +12,16 @@
 //! Run with `--nocapture` to see the counts.
 
 use allocation_counter::{measure, AllocationInfo};
+use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
 use handover::control::HandMode;
-use handover::dynamics::{self, DynamicsError, Evaluation};
+use handover::dynamics::{self, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
-use handover::model::{DOF, FINGERS};
+use handover::model::{Hand, DOF};
 use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Report, Simulation, Termination, Vector};
 
 mod common;
-use common::{grasp, torques, Grasp};
-
-/// The closed-loop vector field as the simulation integrates it: y = [x, ẋ, quadratures].
-fn vector_field(g: &Grasp, t: f64, y: &Vector) -> Result<Vector, DynamicsError> {
-    let mut s = g.state;
-    s.time = t;
-    s.position = y.fixed_rows::<DOF>(0).into_owned();
-    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
-    let tau = torques(&g.hands, &s);
-    let e = dynamics::evaluate(&g.model, &s, &tau)?;
-    let mut dy = Vector::zeros();
-    dy.fixed_rows_mut::<DOF>(0).copy_from(&s.velocity);
-    dy.fixed_rows_mut::<DOF>(DOF).copy_from(&e.acceleration);
-    dy[2 * DOF] = (0..FINGERS)
-        .map(|i| tau[i].dot(&s.joint_rates(i)))
-        .sum::<f64>();
-    dy[2 * DOF + 1] = e.friction_power;
-    Ok(dy)
-}
+use common::grasp;
 
 fn report(what: &str, info: &AllocationInfo) {
     println!(
@@ -50,7 +33,7 @@ fn report(what: &str, info: &AllocationInfo) {
 #[test]
 fn one_dynamics_evaluation_does_not_allocate() {
     let g = grasp(true);
-    let tau = torques(&g.hands, &g.state);
+    let tau = g.torques();
     let mut result = None;
     let info = measure(|| result = Some(dynamics::evaluate(&g.model, &g.state, &tau)));
     report("dynamics::evaluate", &info);
@@ -90,14 +73,14 @@ fn projection_does_not_allocate() {
 #[test]
 fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
     let g = grasp(true);
-    let mut y0 = Vector::zeros();
-    y0.fixed_rows_mut::<DOF>(0).copy_from(&g.state.position);
-    y0.fixed_rows_mut::<DOF>(DOF).copy_from(&g.state.velocity);
+    let y0 = vector_of(&g.state, &[0.0; 3]);
     let tol = Tolerance {
         relative: 1e-8,
         absolute: Vector::repeat(1e-9),
     };
-    let mut f = |t: f64, y: &Vector| vector_field(&g, t, y);
+    let mut workspace = ClosedLoop::zeroed();
+    let mut f =
+        |t: f64, y: &Vector| vector_field(&g.model, &g.hands, &g.state, t, y, &mut workspace);
     let dy0 = f(0.0, &y0).expect("the grasp evaluates");
     let mut result = None;
     let info = measure(|| {
@@ -119,7 +102,7 @@ fn one_dopri5_step_of_the_closed_loop_does_not_allocate() {
 #[test]
 fn controller_update_does_not_allocate_in_any_mode() {
     let g = grasp(true);
-    let m = [0, 1].map(|h| g.state.hand_measurement(h));
+    let m = Hand::ALL.map(|h| g.state.hand_measurement(h));
     let mut opened = g.hands[0];
     opened.open(&m[0]);
     let mut idle = g.hands[1];

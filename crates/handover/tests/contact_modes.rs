@@ -1,4 +1,4 @@
-//! Contact modes (MODEL.md §5): rolling, sliding and separated contacts, and the located events
+//! Contact modes (docs/model.md, "Contact modes"): rolling, sliding and separated contacts, and the located events
 //! that switch between them.
 //!
 //! What these tests protect:
@@ -26,7 +26,7 @@
 use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
 use handover::control::{GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
-use handover::model::{face_of, Elbow, Face, Friction, Model, FINGERS, OBJECT};
+use handover::model::{face_of, Elbow, Face, Friction, Hand, Model, FINGERS, OBJECT};
 use handover::placement::Placement;
 use handover::placement::{place_finger, placed_state, table_ii_joints, TABLE_II_PLACEMENTS};
 use handover::scenario::{BehaviourSpec, FrictionKind, Scenario};
@@ -193,9 +193,9 @@ fn run_until(sim: &Simulation, t: f64) -> Simulation {
         report.termination
     );
     assert!(
-        (s.state.time - t).abs() <= 1e-15,
+        (s.data.state.time - t).abs() <= 1e-15,
         "stopped at {}",
-        s.state.time
+        s.data.state.time
     );
     s
 }
@@ -211,13 +211,18 @@ fn extrapolated_zero(sim: &Simulation, te: f64, g: impl Fn(&Simulation) -> f64) 
 }
 
 fn normal_force(sim: &Simulation, i: usize) -> f64 {
-    closed_loop_evaluation(&sim.model, &sim.hands, &sim.state)
+    closed_loop_evaluation(&sim.model, &sim.data.hands, &sim.data.state)
         .unwrap()
         .normal_force[i]
 }
 
 fn contact(sim: &Simulation, i: usize) -> ContactFrame {
-    dynamics::kinematics_stage(&sim.model, &sim.state.position, &sim.state.velocity).2[i]
+    dynamics::kinematics_stage(
+        &sim.model,
+        &sim.data.state.position,
+        &sim.data.state.velocity,
+    )
+    .2[i]
 }
 
 /// Inward normal and tangent of finger `i`'s face at object angle θ, from the geometry.
@@ -242,7 +247,7 @@ fn slide_run() -> (Simulation, Simulation, Report, Recorder) {
     sc.simulation.record_interval = 2e-4;
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(0.0);
+    sim.data.hands[0].load = LoadLaw::Constant(0.0);
     sim.options.end_time = 0.3;
     let seg = sim.clone();
     let report = sim.run(&mut rec);
@@ -259,11 +264,11 @@ fn stick_run() -> (Simulation, Simulation, Recorder) {
     sc.simulation.record_interval = 2e-4;
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(0.0);
+    sim.data.hands[0].load = LoadLaw::Constant(0.0);
     sim.options.end_time = STICK_SWITCH;
     sim.run(&mut rec);
-    sim.hands[0].grip = GripLaw::Constant(4.5);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].grip = GripLaw::Constant(4.5);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 0.3;
     let seg = sim.clone();
     let report = sim.run(&mut rec);
@@ -290,11 +295,11 @@ fn separation_run() -> SeparationRun {
     let sc = squeeze(FrictionKind::Ideal, 1.0, RAMP.1);
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 1.0;
     settle(&mut sim, 1e-11, 30.0, "squeeze").expect("settles");
-    let ramp_start = sim.state.time;
-    sim.hands[0].grip = GripLaw::Ramp {
+    let ramp_start = sim.data.state.time;
+    sim.data.hands[0].grip = GripLaw::Ramp {
         start: ramp_start,
         end: ramp_start + RAMP.0,
         from: RAMP.1,
@@ -306,9 +311,9 @@ fn separation_run() -> SeparationRun {
     let mut rec = Recorder::default();
     let report = sim.run(&mut rec);
     assert_eq!(report.termination, Termination::EndTime);
-    let opened = sim.state.time;
-    let m = sim.state.hand_measurement(0);
-    sim.hands[0].open(&m);
+    let opened = sim.data.state.time;
+    let m = sim.data.state.hand_measurement(Hand::Giver);
+    sim.data.hands[0].open(&m);
     sim.options.end_time = opened + 1.0;
     let report = sim.run(&mut rec);
     SeparationRun {
@@ -561,7 +566,7 @@ fn consistency(model: &Model, initial: [ContactMode; FINGERS], rec: &Recorder) -
     c
 }
 
-/// The conditions of MODEL.md §5 with their tolerances: f ≥ −1e-9 N (round-off of forces of
+/// The conditions of the contact law (docs/model.md, "Contact law and tolerances") with their tolerances: f ≥ −1e-9 N (round-off of forces of
 /// order 1–10 N), |λ| ≤ μ f (1 + 1e-9) on rolling contacts, λ = μ σ f to 1e-12 N on sliding
 /// ones, no separated tip more than 1e-9 m inside its face, touching gaps ≤ 1e-9 m, and slip
 /// against the sliding direction ≤ 1e-9 m/s (a slip that stops is switched at its located zero,
@@ -707,7 +712,7 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
     // The cone and face events at their located times, against zeros extrapolated from states
     // integrated to fixed times before them.
     let mu_f_minus_lambda = |s: &Simulation| {
-        let e = closed_loop_evaluation(&s.model, &s.hands, &s.state).unwrap();
+        let e = closed_loop_evaluation(&s.model, &s.data.hands, &s.data.state).unwrap();
         mu * e.normal_force[0] - e.tangential_force[0].abs()
     };
     let half = 0.5 * model.object.height;
@@ -741,12 +746,12 @@ fn object_squeezed_above_its_friction_limit_holds_without_creep() {
     let big_f = grip * (model.object.width + 2.0 * r) / (2.0 * r);
     assert!(2.0 * mu * big_f > m_o * g);
     // The fingers push up by the load term m_o g; only friction passes it on to the object.
-    sim.hands[0].load = LoadLaw::Constant(m_o);
+    sim.data.hands[0].load = LoadLaw::Constant(m_o);
     sim.options.end_time = 1.0;
     sim.run(&mut rec);
     settle(&mut sim, 1e-12, 30.0, "squeeze").expect("settles");
-    let t_s = sim.state.time;
-    let y_s = sim.state.object_position().y;
+    let t_s = sim.data.state.time;
+    let y_s = sim.data.state.object_position().y;
     sim.options.record_interval = Some(1e-2);
     sim.options.end_time = t_s + 10.0;
     let report = sim.run(&mut rec);
@@ -769,7 +774,7 @@ fn object_squeezed_above_its_friction_limit_holds_without_creep() {
             cone = cone.max(r.tangential[i].abs() / (mu * r.normal[i]));
         }
     }
-    drift = drift.max((sim.state.object_position().y - y_s).abs());
+    drift = drift.max((sim.data.state.object_position().y - y_s).abs());
     println!(
         "held from {t_s:.1} s for 10 s: vertical drift {drift:.2e} m, rolling-constraint residual {slip:.2e} m, \
          |λ|/μf ≤ {cone:.4} (λ = {:.6} N, f = {:.6} N)",
@@ -940,7 +945,7 @@ fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_th
         run.rec.events.last().map(|e| e.kind),
         Some(EventKind::Dropped)
     ));
-    let s = &run.sim.state;
+    let s = &run.sim.data.state;
     let lowest = |s: &State| {
         (0..2)
             .map(|i| model.fingers[i].tip_position(&s.joint_angles(i)).y)
@@ -969,11 +974,11 @@ fn opening_the_hand_between_run_segments_separates_its_contacts_at_once() {
     let sc = squeeze(FrictionKind::Ideal, 1.0, 4.5);
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 0.5;
     sim.run(&mut rec);
-    let m = sim.state.hand_measurement(0);
-    sim.hands[0].open(&m);
+    let m = sim.data.state.hand_measurement(Hand::Giver);
+    sim.data.hands[0].open(&m);
     sim.options.end_time = 0.6;
     let mut rec = Recorder::default();
     sim.run(&mut rec);
@@ -1077,7 +1082,7 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
         && e.3 == ContactMode::Rolling
         && e.4 == ModeReason::Impact));
     // No penetration at any recorded instant (every 10 µs), nor just before the located impact.
-    let c = consistency(&sim.model, seg.state.modes, &rec);
+    let c = consistency(&sim.model, seg.data.state.modes, &rec);
     let min_gap = rec
         .recs
         .iter()
@@ -1099,23 +1104,23 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
     assert_eq!(hit.len(), 1);
     let (t_hit, p, p_t) = hit[0];
     let acc = |s: &Simulation| {
-        closed_loop_evaluation(&s.model, &s.hands, &s.state)
+        closed_loop_evaluation(&s.model, &s.data.hands, &s.data.state)
             .unwrap()
             .acceleration
     };
-    let v_minus = minus.state.velocity + acc(&minus) * (t_hit - minus.state.time);
-    let v_plus = plus.state.velocity - acc(&plus) * (plus.state.time - t_hit);
+    let v_minus = minus.data.state.velocity + acc(&minus) * (t_hit - minus.data.state.time);
+    let v_plus = plus.data.state.velocity - acc(&plus) * (plus.data.state.time - t_hit);
     let (object_res, finger_res) =
-        impulse_balance(&sim.model, &plus.state, &v_minus, &v_plus, 0, p, p_t);
+        impulse_balance(&sim.model, &plus.data.state, &v_minus, &v_plus, 0, p, p_t);
     let ke = |v: &Coordinates| {
-        let mut s = plus.state;
+        let mut s = plus.data.state;
         s.velocity = *v;
         dynamics::kinetic_energy(&sim.model, &s)
     };
     let (ke_minus, ke_plus) = (ke(&v_minus), ke(&v_plus));
     // A perfectly inelastic impact is the M-orthogonal projection: it removes ½ Δẋᵀ M Δẋ.
     let dv = v_plus - v_minus;
-    let mut dv_state = plus.state;
+    let mut dv_state = plus.data.state;
     dv_state.velocity = dv;
     let loss = dynamics::kinetic_energy(&sim.model, &dv_state);
     let after = contact(&plus, 0);
@@ -1149,11 +1154,11 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
 /// exact, and M_s Δẋ = −Σ (rows)ᵀ P must hold to round-off.
 fn exact_impact(friction: Friction) -> (Simulation, State, State, Recorder) {
     let mut sim = impact_setup(friction, -1e-11, 0.1, [0.0, -0.05, 0.0]);
-    let before = sim.state;
+    let before = sim.data.state;
     sim.options.end_time = 0.0;
     let mut rec = Recorder::default();
     sim.run(&mut rec);
-    let after = sim.state;
+    let after = sim.data.state;
     (sim, before, after, rec)
 }
 
@@ -1377,7 +1382,7 @@ fn energy_balance_holds_through_sliding_phases() {
 // ---------------------------------------------------------------------------------------------
 
 /// The guard of a contact event, evaluated at a recorded instant, in the sense that it becomes
-/// negative at the event (MODEL.md §5): f for tension, μ f − |λ| for the cone, h_o/2 − |Y| for
+/// negative at the event (docs/model.md, "Contact law and tolerances"): f for tension, μ f − |λ| for the cone, h_o/2 − |Y| for
 /// the face, σ·slip for a slip that stops.
 fn guard(model: &Model, r: &Rec, finger: usize, reason: ModeReason) -> Option<f64> {
     let mu = model.friction.mu();
@@ -1494,7 +1499,7 @@ fn contact_modes_are_consistent_after_every_switch() {
     let (seg, sim, _, rec) = slide_run();
     assert_consistent(
         "squeeze slide",
-        &consistency(&sim.model, seg.state.modes, &rec),
+        &consistency(&sim.model, seg.data.state.modes, &rec),
     );
     let (_, sim, rec) = stick_run();
     assert_consistent(
@@ -1504,7 +1509,11 @@ fn contact_modes_are_consistent_after_every_switch() {
     let run = separation_run();
     assert_consistent(
         "squeeze pulled apart",
-        &consistency(&run.sim.model, run.ramp_start_sim.state.modes, &run.rec),
+        &consistency(
+            &run.sim.model,
+            run.ramp_start_sim.data.state.modes,
+            &run.rec,
+        ),
     );
     for friction in [Friction::Ideal, Friction::Coulomb { mu: 0.1 }] {
         let seg = impact_setup(friction, 2e-4, 0.1, [0.0, -0.05, 0.0]);
@@ -1514,7 +1523,7 @@ fn contact_modes_are_consistent_after_every_switch() {
         assert!(!impulses(&rec, 0).is_empty());
         assert_consistent(
             &format!("impact {friction:?}"),
-            &consistency(&sim.model, seg.state.modes, &rec),
+            &consistency(&sim.model, seg.data.state.modes, &rec),
         );
     }
     for run in weak_runs() {

@@ -4,6 +4,7 @@
 
 use handover::analysis::{lyapunov, one_hand_relations, settle};
 use handover::control::{HandMeasurement, LoadLaw};
+use handover::model::Hand;
 use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{Observer, Sample, Simulation, Termination};
 use proptest::prelude::*;
@@ -35,8 +36,8 @@ impl Observer for Convergence {
     }
 }
 
-fn worst_residual(sim: &Simulation, hand: usize) -> f64 {
-    one_hand_relations(&sim.model, &sim.state, &sim.hands, hand)
+fn worst_residual(sim: &Simulation, hand: Hand) -> f64 {
+    one_hand_relations(&sim.model, &sim.data.state, &sim.data.hands, hand)
         .expect("evaluation")
         .iter()
         .map(|r| r.residual)
@@ -64,21 +65,22 @@ fn giver_estimate_converges_to_object_mass_and_one_hand_equilibrium_holds() {
         obs.last_outside
     );
     settle(&mut sim, 1e-11, 100.0, "giver alone").expect("settles");
-    let worst = worst_residual(&sim, 0);
+    let worst = worst_residual(&sim, Hand::Giver);
     println!(
         "(9)-(15) worst residual {worst:.2e} at t = {:.1} s",
-        sim.state.time
+        sim.data.state.time
     );
     assert!(worst <= 1e-6, "worst residual {worst:e}");
-    assert!(handover::analysis::max_speed(&sim.state) < 1e-9);
+    assert!(handover::analysis::max_speed(&sim.data.state) < 1e-9);
 }
 
 #[test]
 fn normal_forces_at_equilibrium_carry_the_grip_of_eq_9() {
     let mut sim = giver_alone(1.0).build().expect("valid scenario");
     settle(&mut sim, 1e-11, 100.0, "giver alone").expect("settles");
-    let e = handover::analysis::closed_loop_evaluation(&sim.model, &sim.hands, &sim.state)
-        .expect("evaluation");
+    let e =
+        handover::analysis::closed_loop_evaluation(&sim.model, &sim.data.hands, &sim.data.state)
+            .expect("evaluation");
     let (f_d, l, r) = (4.5, 0.02, 0.01);
     let balanced = f_d * (l + 2.0 * r) / (2.0 * r);
     println!(
@@ -115,7 +117,7 @@ proptest! {
         // Heavier objects converge more slowly (about 3.5 s at 0.3 kg); all within 6 s.
         prop_assert!(obs.last_outside < 6.0, "m = {mass}: converged at {}", obs.last_outside);
         settle(&mut sim, 1e-10, 100.0, "giver alone").expect("settles");
-        let worst = worst_residual(&sim, 0);
+        let worst = worst_residual(&sim, Hand::Giver);
         prop_assert!(worst <= 1e-6, "m = {mass}, l = {width}: worst residual {worst:e}");
     }
 }
@@ -164,11 +166,14 @@ fn lyapunov_function_decreases_by_the_dissipated_energy() {
 #[test]
 fn estimator_starts_holds_and_is_replaced() {
     let sim = giver_alone(1.0).build().expect("valid scenario");
-    let mut hand = sim.hands[0];
+    let mut hand = sim.data.hands[0];
     let m = HandMeasurement {
         time: 0.0,
-        angles: [sim.state.joint_angles(0), sim.state.joint_angles(1)],
-        rates: [sim.state.joint_rates(0), sim.state.joint_rates(1)],
+        angles: [
+            sim.data.state.joint_angles(0),
+            sim.data.state.joint_angles(1),
+        ],
+        rates: [sim.data.state.joint_rates(0), sim.data.state.joint_rates(1)],
     };
     hand.take_hold(&m);
     hand.start_estimator(&m, 0.05);

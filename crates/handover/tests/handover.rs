@@ -70,15 +70,19 @@ fn run(sc: &Scenario) -> (Simulation, handover::sim::Report, Watch) {
 }
 
 fn receiver_estimate(sim: &Simulation) -> Option<f64> {
-    sim.hands[1].mass_estimate(&[sim.state.joint_angles(2), sim.state.joint_angles(3)])
+    sim.data.hands[1].mass_estimate(&[
+        sim.data.state.joint_angles(2),
+        sim.data.state.joint_angles(3),
+    ])
 }
 
 #[test]
 fn fig1_receiver_initiated_hand_over_to_a_robotic_receiver() {
     let sc = Scenario::default();
     let (sim, report, w) = run(&sc);
-    let release = sim.giver.release_time.expect("the giver opens");
+    let release = sim.data.giver.release_time.expect("the giver opens");
     let cue = sim
+        .data
         .receiver
         .and_then(|r| r.strategy.cue_time)
         .expect("the receiver senses the release");
@@ -110,7 +114,7 @@ fn fig1_receiver_initiated_hand_over_to_a_robotic_receiver() {
     assert!((mr - 0.08).abs() < 0.01 * 0.08, "receiver m_hat {mr}");
     assert!(settle < 10.5, "at rest only from {settle}");
     assert!(w.giver_angle < 5.0 && w.receiver_angle < 5.0);
-    // The object's inclination stays within a few degrees of its start (MODEL.md §9: 3–7°,
+    // The object's inclination stays within a few degrees of its start (the paper reports 3–7°,
     // the independent implementation saw up to 7.2°).
     assert!(
         w.theta_min > 3.0 && w.theta_max < 7.5,
@@ -139,7 +143,7 @@ fn fig2_weak_receiver_proposed_giver_never_lets_go() {
         w.receiver_angle
     );
     assert_eq!(outcome(&sim, &report), Some(Outcome::GiverKept));
-    assert!(sim.giver.release_time.is_none());
+    assert!(sim.data.giver.release_time.is_none());
     assert!((giver_load - 0.06).abs() < 0.03 * 0.06);
     assert!(w.receiver_angle < 30.0);
 }
@@ -269,7 +273,7 @@ fn other_masses_and_durations_keep_the_right_outcomes() {
             let o = outcome(&sim, &report);
             println!(
                 "m_o = {mass} kg, ramp over {duration} s: {o:?}, release {:?}",
-                sim.giver.release_time
+                sim.data.giver.release_time
             );
             // The proposed giver never drops the object. (A heavy object ramped fast can lift the
             // receiver's fingertips above the cue threshold before the giver lets go: the
@@ -325,7 +329,7 @@ fn phase_changes_are_logged_in_order() {
         ]
     );
     assert_eq!(giver[1].0, 6.5);
-    assert_eq!(Some(giver[2].0), sim.giver.release_time);
+    assert_eq!(Some(giver[2].0), sim.data.giver.release_time);
     assert!(phases.windows(2).all(|w| w[0].0 <= w[1].0));
 }
 
@@ -349,8 +353,8 @@ fn the_proposed_giver_never_drops_the_object_whatever_the_receiver_does() {
             let o = outcome(&sim, &report);
             println!(
                 "{behaviour:?} / {friction:?}: {o:?}, release {:?}, cue {:?}, max angles giver {:.1} receiver {:.1} deg",
-                sim.giver.release_time,
-                sim.receiver.and_then(|r| r.strategy.cue_time),
+                sim.data.giver.release_time,
+                sim.data.receiver.and_then(|r| r.strategy.cue_time),
                 w.giver_angle,
                 w.receiver_angle
             );

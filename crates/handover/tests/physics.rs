@@ -148,7 +148,7 @@ fn potential_from_links(finger: &Finger, q: &Vector3<f64>, gravity: f64) -> f64 
         .sum()
 }
 
-/// Inward normal of finger `i`'s face at object angle θ, from the geometry (MODEL.md §3).
+/// Inward normal of finger `i`'s face at object angle θ, from the geometry (docs/model.md, "Object and contact rows").
 fn inward_normal(i: usize, theta: f64) -> Vector2<f64> {
     match face_of(i) {
         Face::Left => rot(theta, Vector2::new(1.0, 0.0)),
@@ -1019,7 +1019,12 @@ fn object_falls_freely_when_all_contacts_open() {
         "no contact event expected: {:?}",
         report.events
     );
-    assert!(sim.state.modes.iter().all(|m| *m == ContactMode::Separated));
+    assert!(sim
+        .data
+        .state
+        .modes
+        .iter()
+        .all(|m| *m == ContactMode::Separated));
     assert!(obs.0.len() >= 200);
     let g = model.gravity;
     let mut worst_p: f64 = 0.0;
@@ -1033,7 +1038,7 @@ fn object_falls_freely_when_all_contacts_open() {
     for (t, p, v) in &obs.0 {
         check(*t, p, v);
     }
-    let s = sim.state;
+    let s = sim.data.state;
     check(
         s.time,
         &s.position.fixed_rows::<3>(OBJECT).into_owned(),
@@ -1214,12 +1219,15 @@ fn explicit_table_ii_joint_angles_are_accepted_on_the_consistent_pose_and_refuse
     let sim = sc
         .build()
         .expect("Table II's angles fit the consistent pose");
-    let (_, _, contacts) =
-        dynamics::kinematics_stage(&sim.model, &sim.state.position, &sim.state.velocity);
+    let (_, _, contacts) = dynamics::kinematics_stage(
+        &sim.model,
+        &sim.data.state.position,
+        &sim.data.state.velocity,
+    );
     for k in 0..2 {
         // Projected onto the faces by at most the 0.17 µm they were off.
         assert!(contacts[k].gap.abs() < 1e-14, "gap {}", contacts[k].gap);
-        let moved = (sim.state.joint_angles(k) - q[k]).amax();
+        let moved = (sim.data.state.joint_angles(k) - q[k]).amax();
         assert!(moved < 1e-5, "finger {} moved {moved} rad", k + 1);
     }
     sc.object.pose = TABLE_II_OBJECT;
@@ -1241,8 +1249,17 @@ fn explicit_receiver_joint_angles_are_checked_against_the_object_where_it_is_at_
     sim.options.record_interval = None;
     let report = sim.run(&mut NoObserver);
     match report.termination {
-        Termination::Failed(SimError::Placement { time, message }) => {
+        Termination::Failed(
+            ref e @ SimError::Placement {
+                time,
+                finger,
+                explicit,
+                ..
+            },
+        ) => {
             assert_eq!(time, sc.timeline.receiver_contact);
+            assert_eq!((finger, explicit), (2, true));
+            let message = sc.explain(e);
             assert!(message.contains("receiver.joint_angles[0]"), "{message}");
         }
         other => panic!("expected a placement failure, got {other:?}"),

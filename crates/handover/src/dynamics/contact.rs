@@ -8,7 +8,7 @@
 //!
 //! with respect to x. With p̂ = [b −a]ᵀ for p = [a b]ᵀ this gives exactly the paper's
 //! D_ii = n_ciᵀ J_vi, D_i5 = [−n_ciᵀ, n_ciᵀ p̂_oci], A_ii = t_ciᵀ J_vi + r J_ωi,
-//! A_i5 = [−t_ciᵀ, t_ciᵀ p̂_oci] (MODEL.md §3: the paper's prose calls p̂ᵀk the cross product
+//! A_i5 = [−t_ciᵀ, t_ciᵀ p̂_oci] (docs/model.md, "The paper's misprints": the paper's prose calls p̂ᵀk the cross product
 //! p × k, which is its negative; the sign here follows from differentiating Φ, and the tests
 //! check it against finite differences).
 //!
@@ -163,4 +163,23 @@ pub(crate) fn contact_frame_with(
         approach_velocity: normal_row.dot(qd, object_twist),
         slip_velocity: tangent_row.dot(qd, object_twist),
     }
+}
+
+/// Distance from finger `i`'s tip surface to the object's rectangular outline: positive apart,
+/// negative overlapping; in front of the face (|Y| ≤ h_o/2, tip outside) it is the gap g_i [m].
+pub fn clearance(model: &Model, i: usize, c: &ContactFrame) -> f64 {
+    let r = model.fingers[i].tip_radius;
+    let half_width = 0.5 * model.object.width;
+    let half_height = 0.5 * model.object.height;
+    // Tip centre in the object frame: the contact point minus r along the inward normal.
+    let x = c.point_in_object.x - r * crate::model::face_of(i).normal_in_object().x;
+    let y = c.point_in_object.y;
+    let dx = x.abs() - half_width;
+    let dy = y.abs() - half_height;
+    let distance = if dx > 0.0 || dy > 0.0 {
+        dx.max(0.0).hypot(dy.max(0.0))
+    } else {
+        dx.max(dy)
+    };
+    distance - r
 }

@@ -9,7 +9,7 @@
 //! contact both rows are active and each multiplier's column is its own row: f_i on D_i, λ_i on
 //! A_i. For a sliding contact only D_i is a row, and the Coulomb force rides on the normal
 //! multiplier: its column is D_i + μ σ_i A_i, so that λ_i = μ σ_i f_i with σ_i the sign of the
-//! slip velocity (MODEL.md §5). Because M_s is block-diagonal, the Schur complement
+//! slip velocity (docs/model.md, "Constrained dynamics"). Because M_s is block-diagonal, the Schur complement
 //! S = [a_k M_s⁻¹ c_lᵀ] (at most 8×8) is assembled from 3×3 finger blocks and the object's
 //! diagonal, and solved by LU in fixed-size storage: no allocation.
 //!

@@ -19,7 +19,7 @@ pub const OBJECT: usize = 3 * FINGERS;
 /// Standard gravity g [m/s²].
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
-/// The tangential contact law (MODEL.md §5).
+/// The tangential contact law (docs/model.md, "Contact modes").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Friction {
@@ -61,8 +61,16 @@ impl Hand {
         }
     }
 
-    /// Both hands.
+    /// Both hands, in the order of the simulation's arrays (giver 0, receiver 1).
     pub const ALL: [Hand; 2] = [Hand::Giver, Hand::Receiver];
+
+    /// Its index in the simulation's per-hand arrays: 0 for the giver, 1 for the receiver.
+    pub fn index(self) -> usize {
+        match self {
+            Hand::Giver => 0,
+            Hand::Receiver => 1,
+        }
+    }
 
     /// Lower-case name, as in scenario files.
     pub fn name(self) -> &'static str {
@@ -105,7 +113,7 @@ pub struct Model {
 }
 
 impl Model {
-    /// The paper's model (IROS 2015, MODEL.md §8): identical fingers, the giver's bases at (0, 0)
+    /// The paper's model (IROS 2015, docs/model.md, "Defaults"): identical fingers, the giver's bases at (0, 0)
     /// and (d, 0), the receiver's at (0, h) and (d, h), the 0.08 kg object, ideal friction.
     pub fn paper() -> Self {
         let links = paper_links();

@@ -4,8 +4,9 @@
 //! grip).
 #![allow(dead_code)] // each user takes what it needs
 
+use handover::closed_loop::ClosedLoop;
 use handover::control::GraspController;
-use handover::model::{Model, DOF, FINGERS};
+use handover::model::{Hand, Model, DOF, FINGERS};
 use handover::placement::{
     placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
 };
@@ -41,12 +42,17 @@ pub fn grasp(moving: bool) -> Grasp {
         handover::dynamics::project_velocity(&model, &mut state)
             .expect("the grasp's rows are independent");
     }
-    let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
-    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
+    let mut hands = sim.data.hands;
+    sim.data
+        .giver
+        .start(&mut hands[0], &state.hand_measurement(Hand::Giver));
+    let mut receiver = sim
+        .data
+        .receiver
+        .expect("the default scenario has a receiver");
     receiver
         .strategy
-        .touch(&mut hands[1], &state.hand_measurement(1));
+        .touch(&mut hands[1], &state.hand_measurement(Hand::Receiver));
     Grasp {
         model,
         state,
@@ -54,18 +60,13 @@ pub fn grasp(moving: bool) -> Grasp {
     }
 }
 
-/// Both controllers' torques at `state`, by finger.
-pub fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
-    let u = [
-        hands[0].update(&state.hand_measurement(0)),
-        hands[1].update(&state.hand_measurement(1)),
-    ];
-    [
-        u[0].torques[0],
-        u[0].torques[1],
-        u[1].torques[0],
-        u[1].torques[1],
-    ]
+impl Grasp {
+    /// Both controllers' torques at the grasp, by finger (the closed loop's).
+    pub fn torques(&self) -> [Vector3<f64>; FINGERS] {
+        ClosedLoop::at(&self.model, &self.hands, &self.state)
+            .expect("the grasp evaluates")
+            .torques
+    }
 }
 
 /// Both hands' controllers with the paper's gains, idle until a strategy takes hold.

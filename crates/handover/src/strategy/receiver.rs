@@ -1,64 +1,12 @@
-//! Hand-over strategies as explicit state machines (MODEL.md §7): the giver's (the paper's
-//! receiver-initiated Algorithm 1, and the giver-initiated baseline of its reference [5]) and the
-//! receiver's behaviours (the robotic Algorithm 2, MED 2014's estimating receiver, the
-//! insufficiently responsive one, and human-like variants).
-//!
-//! A strategy acts only through its hand's controller set points (grip law, load law, opening)
-//! and switches phase on time or on what its hand senses (its mass estimate, its fingertip
-//! velocities from its own kinematics). Each phase change is reported to the simulation, which
-//! logs it.
+//! The receiver's behaviours: the robotic Algorithm 2, MED 2014's estimating receiver, the
+//! insufficiently responsive one, and human-like variants. A state machine over
+//! [`ReceiverPhase`]: approaching → touching (t_0) → loading (t_start) → estimating (the haptic
+//! cue, for the behaviours that respond to it).
 
+use super::rng::SplitMix64;
+use super::PhaseChange;
 use crate::control::{ControlOutput, GraspController, GripLaw, HandMeasurement, LoadLaw, Profile};
 use serde::{Deserialize, Serialize};
-
-/// The giver's strategy.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum GiverStrategyKind {
-    /// The paper's Algorithm 1: f_d = ε_g m̂ + f_end from t_start, open when m̂ crosses zero.
-    ReceiverInitiated,
-    /// Reference [5]: from t_start ramp load to m_gf and grip to f_dgf over Δt, then open.
-    GiverInitiated,
-    /// Hold the object and never hand it over (the giver alone).
-    Hold,
-}
-
-/// Parameters of the giver's strategy.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GiverParams {
-    /// Which strategy.
-    pub kind: GiverStrategyKind,
-    /// Grasping grip force f_d [N].
-    pub grip_force: f64,
-    /// Initial mass estimate m̂(0) [kg].
-    pub initial_estimate: f64,
-    /// Grip slope ε_g of Algorithm 1 [m/s²].
-    pub grip_slope: f64,
-    /// Grip offset f_end of Algorithm 1 [N].
-    pub final_grip: f64,
-    /// Start of the transfer t_start [s].
-    pub transfer_start: f64,
-    /// Ramp duration Δt of the giver-initiated strategy [s].
-    pub transfer_duration: f64,
-    /// Final load term m_gf of the giver-initiated ramp [kg].
-    pub release_load: f64,
-    /// Final grip f_dgf of the giver-initiated ramp [N].
-    pub release_grip: f64,
-}
-
-/// Phases of the giver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum GiverPhase {
-    /// Grasping with constant f_d and the estimator running.
-    Grasping,
-    /// Algorithm 1: following the receiver, f_d = ε_g m̂ + f_end.
-    Following,
-    /// Reference [5]: ramping load and grip down.
-    Ramping,
-    /// Opened: fingers driven away from the object.
-    Open,
-}
 
 /// Phases of the receiver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -74,131 +22,7 @@ pub enum ReceiverPhase {
     Estimating,
 }
 
-/// A phase change, reported to the simulation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PhaseChange {
-    /// The giver entered a phase.
-    Giver(GiverPhase),
-    /// The receiver entered a phase.
-    Receiver(ReceiverPhase),
-}
-
-/// The giver's state machine.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Giver {
-    /// Parameters.
-    pub params: GiverParams,
-    /// Current phase.
-    pub phase: GiverPhase,
-    /// Time the giver opened [s].
-    pub release_time: Option<f64>,
-}
-
-impl Giver {
-    /// A giver about to grasp.
-    pub fn new(params: GiverParams) -> Self {
-        Giver {
-            params,
-            phase: GiverPhase::Grasping,
-            release_time: None,
-        }
-    }
-
-    /// Takes hold of the object at t = 0: constant grip, estimator from m̂(0).
-    pub fn start(&mut self, hand: &mut GraspController, m: &HandMeasurement) {
-        hand.take_hold(m);
-        hand.grip = GripLaw::Constant(self.params.grip_force);
-        hand.start_estimator(m, self.params.initial_estimate);
-        self.phase = GiverPhase::Grasping;
-    }
-
-    /// The next time at which the strategy acts on its own, after `t`.
-    pub fn next_time_event(&self, t: f64) -> Option<f64> {
-        let p = &self.params;
-        match (self.phase, p.kind) {
-            (GiverPhase::Grasping, GiverStrategyKind::Hold) => None,
-            (GiverPhase::Grasping, _) if p.transfer_start > t => Some(p.transfer_start),
-            (GiverPhase::Ramping, _) if p.transfer_start + p.transfer_duration > t => {
-                Some(p.transfer_start + p.transfer_duration)
-            }
-            _ => None,
-        }
-    }
-
-    /// Acts on reaching time `t` (a time event).
-    pub fn on_time(
-        &mut self,
-        hand: &mut GraspController,
-        m: &HandMeasurement,
-        out: &ControlOutput,
-    ) -> Option<PhaseChange> {
-        let p = self.params;
-        let t = m.time;
-        match (self.phase, p.kind) {
-            (GiverPhase::Grasping, GiverStrategyKind::ReceiverInitiated)
-                if t >= p.transfer_start =>
-            {
-                hand.grip = GripLaw::AffineInLoad {
-                    slope: p.grip_slope,
-                    offset: p.final_grip,
-                };
-                self.phase = GiverPhase::Following;
-                Some(PhaseChange::Giver(self.phase))
-            }
-            (GiverPhase::Grasping, GiverStrategyKind::GiverInitiated) if t >= p.transfer_start => {
-                let end = p.transfer_start + p.transfer_duration;
-                hand.load = LoadLaw::Ramp {
-                    start: t,
-                    end,
-                    from: out.load,
-                    to: p.release_load,
-                };
-                hand.grip = GripLaw::Ramp {
-                    start: t,
-                    end,
-                    from: out.grip_force,
-                    to: p.release_grip,
-                };
-                self.phase = GiverPhase::Ramping;
-                Some(PhaseChange::Giver(self.phase))
-            }
-            (GiverPhase::Ramping, _) if t >= p.transfer_start + p.transfer_duration => {
-                Some(self.release(hand, m))
-            }
-            _ => None,
-        }
-    }
-
-    fn release(&mut self, hand: &mut GraspController, m: &HandMeasurement) -> PhaseChange {
-        hand.open(m);
-        self.phase = GiverPhase::Open;
-        self.release_time = Some(m.time);
-        PhaseChange::Giver(self.phase)
-    }
-
-    /// The state guard: an event when it becomes negative. Algorithm 1 opens when m̂ crosses zero
-    /// from above, so while following the guard is m̂.
-    pub fn guard(&self, out: &ControlOutput) -> Option<f64> {
-        match self.phase {
-            GiverPhase::Following => out.mass_estimate,
-            _ => None,
-        }
-    }
-
-    /// Acts on its guard becoming negative.
-    pub fn on_guard(
-        &mut self,
-        hand: &mut GraspController,
-        m: &HandMeasurement,
-    ) -> Option<PhaseChange> {
-        match self.phase {
-            GiverPhase::Following => Some(self.release(hand, m)),
-            _ => None,
-        }
-    }
-}
-
-/// How a receiver takes the load (MODEL.md §7): a function of time and of what it senses.
+/// How a receiver takes the load (docs/model.md, "Strategies"): a function of time and of what it senses.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ReceiverBehaviour {
@@ -288,23 +112,6 @@ pub struct Receiver {
     pub cue_time: Option<f64>,
 }
 
-/// A small deterministic generator (SplitMix64) for seeded profiles.
-fn splitmix(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// A standard normal sample (Box–Muller) from the generator.
-fn normal(state: &mut u64) -> f64 {
-    let u1 = splitmix(state).max(1e-300);
-    let u2 = splitmix(state);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 impl Receiver {
     /// A receiver not yet in contact.
     pub fn new(params: ReceiverParams) -> Self {
@@ -376,15 +183,11 @@ impl Receiver {
                 Profile::new(&knots).map_or(rate(t, p.load_rate), LoadLaw::Profile)
             }
             ReceiverBehaviour::Noisy => {
-                let mut s = p.seed;
+                let mut rng = SplitMix64::new(p.seed);
                 let mut knots = [(0.0, 0.0); crate::control::MAX_KNOTS];
                 for (k, knot) in knots.iter_mut().enumerate() {
                     let tk = t + k as f64 * p.noise_interval;
-                    let noise = if k == 0 {
-                        0.0
-                    } else {
-                        p.noise * normal(&mut s)
-                    };
+                    let noise = if k == 0 { 0.0 } else { p.noise * rng.normal() };
                     *knot = (tk, (p.load_rate * (tk - t) + noise).clamp(0.0, p.load_cap));
                 }
                 Profile::new(&knots).map_or(rate(t, p.load_rate), LoadLaw::Profile)

@@ -1,0 +1,209 @@
+//! The guards: scalar functions of the state whose zero crossings are the state events of a
+//! run, one variant per guard, each with its name, the direction of the crossing that matters
+//! and its value (Drake's witness functions, `examples/rod2d`).
+//!
+//! Every guard fires when its value goes from ≥ 0 to < 0. An inactive guard (a condition that
+//! does not apply in the contact's mode, or a strategy phase without a guard) has the value +∞.
+
+use super::law::{ContactLaw, ContactReading, FORCE_TOLERANCE, SPEED_TOLERANCE};
+use crate::closed_loop::ClosedLoop;
+use crate::dynamics::contact::clearance;
+use crate::model::{Model, FINGERS};
+use crate::state::{ContactMode, State};
+use crate::strategy::{Giver, Receiver};
+
+/// One guard.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guard {
+    /// Normal force f_i of a touching contact (tension: it would pull).
+    Tension(usize),
+    /// μ f_i − |λ_i| of a rolling contact under Coulomb friction (the cone is reached).
+    Cone(usize),
+    /// Slip speed along the slip direction of a sliding contact whose slip has begun.
+    SlipStop(usize),
+    /// h_o/2 − |Y_i| of a touching contact (the contact point leaves the face).
+    OffFace(usize),
+    /// Clearance of a separated, unlocked fingertip from the object's outline (an impact in
+    /// front of the face, an overlap elsewhere).
+    Clearance(usize),
+    /// The giver's strategy guard (Algorithm 1: m̂ while following).
+    Giver,
+    /// The receiver's strategy guard (Algorithm 2: the haptic cue).
+    Receiver,
+}
+
+/// The direction of a zero crossing that fires a guard.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// From ≥ 0 to < 0.
+    PositiveToNegative,
+}
+
+/// Number of guards: five per contact and one per strategy.
+pub const GUARDS: usize = 5 * FINGERS + 2;
+const INACTIVE: f64 = f64::INFINITY;
+
+impl Guard {
+    /// Every guard, in slot order: per finger tension, cone, slip stop, off face, clearance;
+    /// then the giver's and the receiver's.
+    pub fn all() -> impl Iterator<Item = Guard> {
+        (0..GUARDS).map(Guard::from_slot)
+    }
+
+    /// The guard in slot `k` of [`GuardValues`].
+    pub fn from_slot(k: usize) -> Guard {
+        match (k / 5, k % 5) {
+            (FINGERS, 0) => Guard::Giver,
+            (FINGERS, _) => Guard::Receiver,
+            (i, 0) => Guard::Tension(i),
+            (i, 1) => Guard::Cone(i),
+            (i, 2) => Guard::SlipStop(i),
+            (i, 3) => Guard::OffFace(i),
+            (i, _) => Guard::Clearance(i),
+        }
+    }
+
+    /// Its slot in [`GuardValues`].
+    pub fn slot(self) -> usize {
+        match self {
+            Guard::Tension(i) => 5 * i,
+            Guard::Cone(i) => 5 * i + 1,
+            Guard::SlipStop(i) => 5 * i + 2,
+            Guard::OffFace(i) => 5 * i + 3,
+            Guard::Clearance(i) => 5 * i + 4,
+            Guard::Giver => 5 * FINGERS,
+            Guard::Receiver => 5 * FINGERS + 1,
+        }
+    }
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Guard::Tension(_) => "tension",
+            Guard::Cone(_) => "cone",
+            Guard::SlipStop(_) => "slip-stop",
+            Guard::OffFace(_) => "off-face",
+            Guard::Clearance(_) => "clearance",
+            Guard::Giver => "giver",
+            Guard::Receiver => "receiver",
+        }
+    }
+
+    /// The finger a contact guard belongs to.
+    pub fn finger(self) -> Option<usize> {
+        match self {
+            Guard::Tension(i)
+            | Guard::Cone(i)
+            | Guard::SlipStop(i)
+            | Guard::OffFace(i)
+            | Guard::Clearance(i) => Some(i),
+            Guard::Giver | Guard::Receiver => None,
+        }
+    }
+
+    /// The crossing that fires it.
+    pub fn direction(self) -> Direction {
+        Direction::PositiveToNegative
+    }
+
+    /// How far below zero a value the mode resolution accepted may lie and still count as zero
+    /// (a force or slip guard accepted at, say, f = −1e-12 N restarts at zero, so that its next
+    /// step still sees it cross); 0 for the guards that are not resolved that way (a small
+    /// overlap off the face stays reported).
+    pub fn resolution_slack(self) -> f64 {
+        match self {
+            Guard::Tension(_) | Guard::Cone(_) => FORCE_TOLERANCE,
+            Guard::SlipStop(_) => SPEED_TOLERANCE,
+            _ => 0.0,
+        }
+    }
+
+    /// Its value at a state whose closed loop is `s` (+∞ when inactive).
+    #[allow(clippy::too_many_arguments)]
+    pub fn value(
+        self,
+        law: &ContactLaw,
+        model: &Model,
+        state: &State,
+        s: &ClosedLoop,
+        giver: &Giver,
+        receiver: Option<&Receiver>,
+        slip_armed: &[bool; FINGERS],
+    ) -> f64 {
+        let reading = |i| ContactReading::of(&s.evaluation, i);
+        let value = match self {
+            Guard::Tension(i) if state.modes[i].touching() => Some(law.tension_margin(&reading(i))),
+            Guard::Cone(i) if state.modes[i] == ContactMode::Rolling => {
+                law.cone_margin(&reading(i))
+            }
+            Guard::SlipStop(i) => match state.modes[i] {
+                ContactMode::Sliding(dir) if slip_armed[i] => {
+                    Some(law.slip_margin(&reading(i), dir))
+                }
+                _ => None,
+            },
+            Guard::OffFace(i) if state.modes[i].touching() => Some(law.face_margin(&reading(i))),
+            // A separated fingertip can strike its face only where the face is: beyond the
+            // face's ends (|Y| > h_o / 2) it passes the object (corners are not modelled). The
+            // tip's clearance from the object's outline equals the gap in front of the face: a
+            // crossing there is an impact; anywhere else it is reported as an overlap.
+            Guard::Clearance(i) if !state.modes[i].touching() && !state.locked[i] => {
+                Some(law.clearance_margin(clearance(model, i, &s.evaluation.contacts[i])))
+            }
+            Guard::Giver => giver.guard(&s.control[0]),
+            Guard::Receiver => receiver.and_then(|r| r.guard(&s.control[1])),
+            _ => None,
+        };
+        value.unwrap_or(INACTIVE)
+    }
+}
+
+/// The values of every guard at one state, by slot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardValues(pub [f64; GUARDS]);
+
+impl GuardValues {
+    /// Every guard evaluated at a state whose closed loop is `s`.
+    pub fn at(
+        law: &ContactLaw,
+        model: &Model,
+        state: &State,
+        s: &ClosedLoop,
+        giver: &Giver,
+        receiver: Option<&Receiver>,
+        slip_armed: &[bool; FINGERS],
+    ) -> Self {
+        let mut g = [INACTIVE; GUARDS];
+        for (k, v) in g.iter_mut().enumerate() {
+            *v = Guard::from_slot(k).value(law, model, state, s, giver, receiver, slip_armed);
+        }
+        GuardValues(g)
+    }
+
+    /// The value of `guard`.
+    pub fn get(&self, guard: Guard) -> f64 {
+        self.0[guard.slot()]
+    }
+
+    /// Whether some guard that fires from ≥ 0 here has fired by `later`.
+    pub fn crossed_by(&self, later: &GuardValues) -> bool {
+        self.first_crossed(later).is_some()
+    }
+
+    /// The first guard (in slot order) that was ≥ 0 here and is < 0 in `later`.
+    pub fn first_crossed(&self, later: &GuardValues) -> Option<Guard> {
+        (0..GUARDS)
+            .find(|&k| self.0[k] >= 0.0 && later.0[k] < 0.0)
+            .map(Guard::from_slot)
+    }
+
+    /// Sets to zero each value within its guard's resolution slack below zero.
+    pub fn accept_resolved(&mut self) {
+        for (k, g) in self.0.iter_mut().enumerate() {
+            let slack = Guard::from_slot(k).resolution_slack();
+            if *g < 0.0 && *g > -slack {
+                *g = 0.0;
+            }
+        }
+    }
+}

@@ -1,0 +1,198 @@
+//! What a run tells the outside: events, recorded instants (samples) and their observers, the
+//! counters, the report and the errors that stop a run.
+
+use crate::contact::ModeReason;
+use crate::control::{ControlOutput, GraspController};
+use crate::dynamics::{DynamicsError, Evaluation};
+use crate::model::{Model, DOF, FINGERS, OBJECT};
+use crate::state::{ContactMode, State};
+use crate::strategy::PhaseChange;
+
+/// What happened at an event.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventKind {
+    /// A strategy entered a phase.
+    Phase(PhaseChange),
+    /// A contact changed mode.
+    Contact {
+        /// Finger index (0..4; the paper's finger is one more).
+        finger: usize,
+        /// Mode before.
+        from: ContactMode,
+        /// Mode after.
+        to: ContactMode,
+        /// Why.
+        reason: ModeReason,
+    },
+    /// An inelastic impact: the normal impulse on a contact [N·s].
+    Impact {
+        /// Finger index.
+        finger: usize,
+        /// Normal impulse [N·s].
+        normal_impulse: f64,
+        /// Tangential impulse [N·s].
+        tangential_impulse: f64,
+    },
+    /// A separated fingertip overlaps the object away from the face it touches (an end or a
+    /// corner, where contact is not modelled): reported, not resolved.
+    Overlap {
+        /// Finger index.
+        finger: usize,
+    },
+    /// The object left the hands.
+    Dropped,
+}
+
+/// An event with its time and the contact forces at that instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event {
+    /// Time [s].
+    pub time: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Normal forces f_i right after the event [N].
+    pub normal_force: [f64; FINGERS],
+    /// Tangential forces λ_i right after the event [N].
+    pub tangential_force: [f64; FINGERS],
+}
+
+/// One recorded instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// The static model.
+    pub model: &'a Model,
+    /// The plant state.
+    pub state: &'a State,
+    /// The dynamics evaluated there (forces, contacts, kinematics).
+    pub evaluation: &'a Evaluation,
+    /// The two hands' controller outputs (giver, receiver).
+    pub control: &'a [ControlOutput; 2],
+    /// The controllers.
+    pub hands: &'a [GraspController; 2],
+    /// ∫ Σ u_i·q̇_i dt: work done by the joint torques [J].
+    pub actuator_work: f64,
+    /// ∫ friction power dt: energy dissipated by sliding [J].
+    pub friction_loss: f64,
+    /// ∫ W dt with W = Σ k_v ‖q̇_i‖² (eq. 25) [J].
+    pub damping_loss: f64,
+}
+
+/// Receives recorded instants and events.
+pub trait Observer {
+    /// A recorded instant.
+    fn sample(&mut self, sample: &Sample);
+    /// An event.
+    fn event(&mut self, _event: &Event) {}
+}
+
+/// An observer that records nothing.
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn sample(&mut self, _sample: &Sample) {}
+}
+
+/// A failure that stops the simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The constrained solve failed.
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+    /// A quantity became non-finite or left its bound.
+    #[error("the simulation diverged at t = {time:.6} s: {quantity} = {value:e}")]
+    Diverged {
+        /// Time [s].
+        time: f64,
+        /// Which quantity.
+        quantity: String,
+        /// Its value.
+        value: f64,
+    },
+    /// The receiver's fingers cannot be placed on the object as it is at t_0.
+    /// ([`crate::scenario::Scenario::explain`] phrases it in the scenario's keys.)
+    #[error("at t = {time:.6} s: finger {} cannot be placed on the object: {reason}", .finger + 1)]
+    Placement {
+        /// Time [s].
+        time: f64,
+        /// Finger index (2 or 3).
+        finger: usize,
+        /// Whether explicit joint angles were given (otherwise a placement by inverse
+        /// kinematics failed).
+        explicit: bool,
+        /// What is wrong.
+        reason: String,
+    },
+    /// No consistent set of contact modes exists.
+    #[error("no consistent set of contact modes at t = {time:.9} s")]
+    InconsistentModes {
+        /// Time [s].
+        time: f64,
+    },
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Termination {
+    /// The end time was reached.
+    EndTime,
+    /// The object left the hands.
+    Dropped,
+    /// A failure stopped it.
+    Failed(SimError),
+}
+
+/// Counters of the integration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Evaluations of the dynamics.
+    pub evaluations: u64,
+    /// Events applied.
+    pub events: u64,
+    /// Largest position-level constraint violation found before each projection [m].
+    pub max_constraint_violation: f64,
+    /// Largest |atan(λ_i / f_i)| of each contact at the ends of the accepted steps at which it
+    /// touched with f_i > 0 (None: it never did) [rad].
+    pub max_force_angle: [Option<f64>; FINGERS],
+    /// Deepest overlap of a separated fingertip with the object away from its face (an end or
+    /// a corner, not modelled as contacts), at the ends of the accepted steps [m].
+    pub max_unmodelled_overlap: f64,
+}
+
+/// What a run produced besides the observers' records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    /// How it ended.
+    pub termination: Termination,
+    /// Time the run started [s].
+    pub start_time: f64,
+    /// Final time [s].
+    pub end_time: f64,
+    /// Integration counters.
+    pub stats: Stats,
+    /// Every event, in order.
+    pub events: Vec<Event>,
+    /// The last instant at which a speed was at or above the settle threshold [s] (None: never).
+    pub last_motion: Option<f64>,
+}
+
+/// Name of component `k` of [x, ẋ], for error messages.
+pub fn component_name(k: usize) -> String {
+    let base = |k: usize| -> String {
+        if k < OBJECT {
+            format!("q_{}{}", k / 3 + 1, k % 3 + 1)
+        } else {
+            ["x_o", "y_o", "theta_o"][k - OBJECT].to_string()
+        }
+    };
+    if k < DOF {
+        base(k)
+    } else if k < 2 * DOF {
+        format!("d/dt {}", base(k - DOF))
+    } else {
+        "energy quadrature".to_string()
+    }
+}

@@ -1,0 +1,235 @@
+//! Stage 2, integrate: one Dormand–Prince 5(4) step of the closed loop from the current state,
+//! clipped to the next time event, with step-size control; then the state advanced to the
+//! step's end (or to the located event), and the stepper restarted after the step's events.
+
+use super::event::SimError;
+use super::locate::StepEnd;
+use super::project::Projection;
+use super::run_state::Stepper;
+use super::{publish, Observer, Simulation};
+use crate::closed_loop::{quadrature_of, state_at, vector_field, vector_of, Vector, N};
+use crate::contact::GuardValues;
+use crate::dynamics::DynamicsError;
+use crate::integrate::{dopri5_step, step_factor, Step};
+
+/// Size of the first step of a segment, and the most a step may be after the vector field
+/// changed [s].
+const RESTART_STEP: f64 = 1e-4;
+
+/// An accepted step.
+pub(super) struct Accepted {
+    /// The Dormand–Prince step (its dense output, error and last derivative).
+    pub step: Step<N>,
+    /// The closed loop at the step's end (its last stage).
+    pub last: crate::closed_loop::ClosedLoop,
+    /// The size tried [s].
+    pub size: f64,
+    /// Whether the step was clipped to end on the next time event.
+    pub lands: bool,
+    /// The step's end: the time event it landed on, or t + h [s].
+    pub t1: f64,
+}
+
+impl Accepted {
+    /// The state at the step's end (with the discrete state of `sim`).
+    pub fn end_state(&self, sim: &Simulation) -> crate::state::State {
+        state_at(&sim.data.state, self.t1, &self.step.y1)
+    }
+}
+
+/// Starts the stepper of a segment from the current state.
+pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
+    let h = sim.options.max_step.min(RESTART_STEP);
+    let y = vector_of(&sim.data.state, &sim.data.quadrature);
+    let s = sim.evaluate_now()?;
+    let dy = s.derivative(&sim.data.state);
+    let s = sim.evaluate_now()?;
+    let guards = guards_at(sim, &sim.data.state, &s);
+    sim.data.stepper = Some(Stepper {
+        step_size: h,
+        y,
+        dy,
+        guards,
+        next_record: None,
+    });
+    Ok(())
+}
+
+pub(super) fn stepper(sim: &Simulation) -> Stepper {
+    sim.data
+        .stepper
+        .expect("a segment starts its stepper before its first step")
+}
+
+/// One step towards `bound`: the accepted step, or None when it failed the tolerance (the next
+/// try is smaller).
+pub(super) fn attempt(sim: &mut Simulation, bound: f64) -> Result<Option<Accepted>, SimError> {
+    let st = stepper(sim);
+    let t = sim.data.state.time;
+    let mut size = st.step_size.min(sim.options.max_step);
+    let lands = t + size >= bound - 1e-13;
+    if lands {
+        size = bound - t;
+    }
+    let (step, last) = dopri5(sim, t, &st.y, &st.dy, size)?;
+    if step.error > 1.0 {
+        sim.data.stats.rejected += 1;
+        let h = size * step_factor(step.error).min(0.9);
+        if h < 1e-13 {
+            return Err(diverged_step(sim, &step));
+        }
+        if let Some(s) = sim.data.stepper.as_mut() {
+            s.step_size = h;
+        }
+        return Ok(None);
+    }
+    sim.data.stats.steps += 1;
+    let t1 = if lands { bound } else { step.t1() };
+    Ok(Some(Accepted {
+        step,
+        last,
+        size,
+        lands,
+        t1,
+    }))
+}
+
+/// One Dormand–Prince step from (t, y) with derivative dy, and the closed-loop evaluation at its
+/// end (the last stage is evaluated there).
+fn dopri5(
+    sim: &mut Simulation,
+    t: f64,
+    y: &Vector,
+    dy: &Vector,
+    h: f64,
+) -> Result<(Step<N>, crate::closed_loop::ClosedLoop), SimError> {
+    let model = &sim.model;
+    let hands = &sim.data.hands;
+    let base = &sim.data.state;
+    let workspace = &mut sim.workspace.closed_loop;
+    let mut evaluations = 0;
+    let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
+        evaluations += 1;
+        vector_field(model, hands, base, t, y, workspace)
+    };
+    let step = dopri5_step(&mut f, t, y, dy, h, &sim.workspace.tolerance)?;
+    sim.data.stats.evaluations += evaluations;
+    Ok((step, sim.workspace.closed_loop))
+}
+
+/// Advances the state to the step's end, or to just past the located event (the step redone
+/// that far), handing the recorded instants on the way to the observers.
+pub(super) fn advance(
+    sim: &mut Simulation,
+    acc: &Accepted,
+    end: &StepEnd,
+    obs: &mut dyn Observer,
+) -> Result<(), SimError> {
+    let t = sim.data.state.time;
+    let st = stepper(sim);
+    let y1 = match end.event_time {
+        Some(te) => {
+            let (short, _) = dopri5(sim, t, &st.y, &st.dy, te - t)?;
+            publish::samples(sim, Some(&acc.step), te, obs)?;
+            short.y1
+        }
+        None => {
+            publish::samples(sim, Some(&acc.step), acc.t1, obs)?;
+            acc.step.y1
+        }
+    };
+    let d = &mut sim.data;
+    d.state = state_at(&d.state, end.time, &y1);
+    d.quadrature = quadrature_of(&y1);
+    check_finite(sim)
+}
+
+/// Restarts the stepper from the state after the step's events: a fresh derivative and fresh
+/// guards when the state or the vector field changed, the step's last ones otherwise.
+pub(super) fn restart(
+    sim: &mut Simulation,
+    acc: &Accepted,
+    end: &StepEnd,
+    changed: bool,
+    projection: &Projection,
+) -> Result<(), SimError> {
+    let st = stepper(sim);
+    // The vector field changed: restart the stepper small.
+    let step_size = if changed {
+        st.step_size.min(RESTART_STEP)
+    } else {
+        acc.size * step_factor(acc.step.error)
+    };
+    let y = vector_of(&sim.data.state, &sim.data.quadrature);
+    let (dy, mut guards) = if changed || end.event_time.is_some() || projection.moved {
+        let s = sim.evaluate_now()?;
+        (
+            s.derivative(&sim.data.state),
+            guards_at(sim, &sim.data.state, &s),
+        )
+    } else {
+        // First same as last: no projection, or one that moved the state by round-off only
+        // (at most 1e-12 m, 1e-10 m/s), far below the tolerance.
+        (acc.step.dy1, end.guards)
+    };
+    guards.accept_resolved();
+    sim.data.stepper = Some(Stepper {
+        step_size,
+        y,
+        dy,
+        guards,
+        next_record: st.next_record,
+    });
+    Ok(())
+}
+
+/// The guards at `state` (with the run's strategies and armed slips), whose closed loop is `s`.
+pub(super) fn guards_at(
+    sim: &Simulation,
+    state: &crate::state::State,
+    s: &crate::closed_loop::ClosedLoop,
+) -> GuardValues {
+    let d = &sim.data;
+    GuardValues::at(
+        &sim.law(),
+        &sim.model,
+        state,
+        s,
+        &d.giver,
+        d.receiver_strategy(),
+        &d.slip_armed,
+    )
+}
+
+fn diverged_step(sim: &Simulation, step: &Step<N>) -> SimError {
+    let (k, v) = step
+        .y1
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+        .map(|(k, v)| (k, *v))
+        .unwrap_or((0, step.h));
+    SimError::Diverged {
+        time: sim.data.state.time,
+        quantity: if step.y1.iter().all(|v| v.is_finite()) {
+            "step size [s] (the integrator cannot meet its tolerance)".into()
+        } else {
+            super::component_name(k)
+        },
+        value: v,
+    }
+}
+
+fn check_finite(sim: &Simulation) -> Result<(), SimError> {
+    let s = &sim.data.state;
+    for (k, v) in s.position.iter().chain(s.velocity.iter()).enumerate() {
+        if !v.is_finite() {
+            return Err(SimError::Diverged {
+                time: s.time,
+                quantity: super::component_name(k),
+                value: *v,
+            });
+        }
+    }
+    Ok(())
+}

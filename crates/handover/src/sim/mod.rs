@@ -1,0 +1,204 @@
+//! The simulation loop: plant, controllers and strategies, driven by an adaptive Dormand–Prince
+//! integrator with event location and projection onto the constraints.
+//!
+//! [`Simulation::step`] is the list of stages, each in its own file:
+//!
+//! 1. [`time_events`]: where the step must end (the receiver's contact at t_0, the start of the
+//!    transfer, the end of a ramp, a set-point kink, the end time).
+//! 2. [`integrate`]: one Dormand–Prince 5(4) step of the closed loop
+//!    ([`crate::closed_loop`]: the controllers read their hands' measurements inside every
+//!    evaluation), clipped to that bound; a step that fails the tolerance is retried smaller.
+//! 3. [`locate`]: every guard ([`crate::contact::Guard`]) at the step's end; if one fired, its
+//!    first zero is located on the dense output (to [`Options::event_tolerance`]) and the step
+//!    is redone to end just past it. The step's recorded instants go to the observers.
+//! 4. [`project`]: positions and velocities back onto the active constraints when they drifted.
+//! 5. [`resolve`]: after a located event, the contact modes and strategy phases are made
+//!    consistent ([`crate::contact::ContactLaw`]: repair, impacts, the search over mode
+//!    combinations); at a time event, the time events apply there and are resolved in turn.
+//!    The stepper restarts from the resolved state.
+//! 6. [`publish`]: the events get the forces of the resolved state and go to the observers;
+//!    the books (largest force angles, overlaps, motion) and the drop test.
+//!
+//! The [`Simulation`] holds the static model and options, one [`RunState`] with every mutable
+//! variable of the run, and a workspace of derived quantities only.
+
+pub mod event;
+mod integrate;
+mod locate;
+pub mod options;
+mod project;
+mod publish;
+mod resolve;
+pub mod run_state;
+mod time_events;
+
+pub use crate::closed_loop::{Vector, N};
+pub use crate::contact::ModeReason;
+pub use crate::dynamics::contact::clearance;
+pub use event::{
+    component_name, Event, EventKind, NoObserver, Observer, Report, Sample, SimError, Stats,
+    Termination,
+};
+pub use options::Options;
+pub use run_state::{ReceiverSetup, RunState};
+
+use crate::closed_loop::ClosedLoop;
+use crate::contact::ContactLaw;
+use crate::control::{GraspController, HandMode};
+use crate::integrate::Tolerance;
+use crate::model::{Hand, Model};
+use crate::state::State;
+use crate::strategy::{Giver, GiverPhase, PhaseChange};
+
+/// Derived quantities only: what the stages compute and reuse, never the run's state.
+#[derive(Debug, Clone)]
+struct Workspace {
+    /// The closed-loop evaluation of the integrator's stages (kept across steps: a locked
+    /// finger's kinematics are computed once).
+    closed_loop: ClosedLoop,
+    /// The integrator's tolerance, from the options at the start of the segment.
+    tolerance: Tolerance<N>,
+}
+
+/// A simulation: the static model and options, the run's state, and a workspace.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    /// The static model.
+    pub model: Model,
+    /// Options.
+    pub options: Options,
+    /// Every mutable variable of the run.
+    pub data: RunState,
+    workspace: Workspace,
+}
+
+impl Simulation {
+    /// A simulation from `state` at its time, with the giver holding the object.
+    pub fn new(
+        model: Model,
+        state: State,
+        hands: [GraspController; 2],
+        giver: Giver,
+        receiver: Option<ReceiverSetup>,
+        options: Options,
+    ) -> Self {
+        Simulation::resume(model, options, RunState::new(state, hands, giver, receiver))
+    }
+
+    /// A simulation that goes on from a saved run state.
+    pub fn resume(model: Model, options: Options, data: RunState) -> Self {
+        Simulation {
+            model,
+            workspace: Workspace {
+                closed_loop: ClosedLoop::zeroed(),
+                tolerance: options.tolerance(),
+            },
+            options,
+            data,
+        }
+    }
+
+    /// Runs to the end time (or until the object drops or the run fails), feeding `obs`.
+    pub fn run(&mut self, obs: &mut dyn Observer) -> Report {
+        let termination = match self.run_segment(obs) {
+            Ok(t) => t,
+            Err(e) => {
+                publish::after_failure(self, obs);
+                Termination::Failed(e)
+            }
+        };
+        let d = &self.data;
+        Report {
+            termination,
+            start_time: d.start_time,
+            end_time: d.state.time,
+            stats: d.stats,
+            events: d.events.clone(),
+            last_motion: d.last_motion,
+        }
+    }
+
+    fn run_segment(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
+        self.begin_segment(obs)?;
+        while self.data.state.time < self.options.end_time {
+            if let Some(end) = self.step(obs)? {
+                return Ok(end);
+            }
+        }
+        Ok(Termination::EndTime)
+    }
+
+    /// One step, stage by stage; `Some` when the run ends here.
+    fn step(&mut self, obs: &mut dyn Observer) -> Result<Option<Termination>, SimError> {
+        let bound = time_events::next(self);
+        let Some(step) = integrate::attempt(self, bound)? else {
+            return Ok(None); // rejected: retried with a smaller size
+        };
+        let end = locate::first_event(self, &step)?;
+        integrate::advance(self, &step, &end, obs)?;
+        let projection = project::onto_constraints(self, &end)?;
+        let changed = resolve::at_step_end(self, &end)?;
+        integrate::restart(self, &step, &end, changed, &projection)?;
+        publish::at_step_end(self, &end, obs)
+    }
+
+    /// The start of a run segment: the initial events on a first run; on a resumed one (set
+    /// points or the model may have been changed between segments: a hand opened, say) a fresh
+    /// workspace and consistent contact modes; then the time events due now, and the stepper
+    /// started from the state.
+    fn begin_segment(&mut self, obs: &mut dyn Observer) -> Result<(), SimError> {
+        self.workspace.tolerance = self.options.tolerance();
+        if self.data.started {
+            self.workspace.closed_loop = ClosedLoop::zeroed();
+        } else {
+            let m = self.data.state.hand_measurement(Hand::Giver);
+            self.data.giver.start(&mut self.data.hands[0], &m);
+            publish::log(
+                self,
+                EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)),
+            );
+        }
+        resolve::modes(self)?;
+        // Time events at the start time itself (a receiver in contact from t = 0, say).
+        time_events::apply(self)?;
+        resolve::modes(self)?;
+        publish::events(self, obs)?;
+        self.data.started = true;
+        integrate::start(self)?;
+        publish::begin_recording(self, obs)
+    }
+
+    /// The closed loop at the current state (counted as an evaluation).
+    fn evaluate_now(&mut self) -> Result<ClosedLoop, SimError> {
+        self.data.stats.evaluations += 1;
+        Ok(ClosedLoop::at(
+            &self.model,
+            &self.data.hands,
+            &self.data.state,
+        )?)
+    }
+
+    fn law(&self) -> ContactLaw {
+        ContactLaw::of(&self.model)
+    }
+
+    /// The event log so far.
+    pub fn events(&self) -> &[Event] {
+        &self.data.events
+    }
+
+    /// Integration counters so far.
+    pub fn stats(&self) -> Stats {
+        self.data.stats
+    }
+
+    /// The energy quadratures so far: [∫u·q̇ dt, ∫friction power dt, ∫W dt] [J].
+    pub fn quadrature(&self) -> [f64; 3] {
+        self.data.quadrature
+    }
+
+    /// Whether a hand is open.
+    pub fn hand_open(&self, hand: Hand) -> bool {
+        matches!(self.data.hands[hand.index()].mode, HandMode::Open { .. })
+    }
+}

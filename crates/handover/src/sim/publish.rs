@@ -1,0 +1,194 @@
+//! Stage 6, publish: the observers get the recorded instants of a step (dense output) and the
+//! events with the forces of the resolved state; the books (largest force angles, overlaps,
+//! motion) are kept and the drop test made.
+
+use super::event::{Event, EventKind, Sample, SimError, Termination};
+use super::integrate::stepper;
+use super::locate::StepEnd;
+use super::{Observer, Simulation};
+use crate::closed_loop::{quadrature_of, state_at, ClosedLoop, N};
+use crate::contact::ContactReading;
+use crate::dynamics::contact::clearance;
+use crate::integrate::Step;
+use crate::model::FINGERS;
+use crate::state::ContactMode;
+
+/// Logs an event now; its forces are filled in, and observers told, by [`events`] once every
+/// mode change of the instant has been resolved.
+pub(super) fn log(sim: &mut Simulation, kind: EventKind) {
+    let d = &mut sim.data;
+    d.stats.events += 1;
+    d.events.push(Event {
+        time: d.state.time,
+        kind,
+        normal_force: [0.0; FINGERS],
+        tangential_force: [0.0; FINGERS],
+    });
+}
+
+/// Gives the events logged since the last call the contact forces of the current state (right
+/// after the instant's events) and passes them to the observer.
+pub(super) fn events(sim: &mut Simulation, obs: &mut dyn Observer) -> Result<(), SimError> {
+    let d = &mut sim.data;
+    if d.published == d.events.len() {
+        return Ok(());
+    }
+    let s = ClosedLoop::at(&sim.model, &d.hands, &d.state)?;
+    for e in &mut d.events[d.published..] {
+        e.normal_force = s.evaluation.normal_force;
+        e.tangential_force = s.evaluation.tangential_force;
+        obs.event(e);
+    }
+    d.published = d.events.len();
+    Ok(())
+}
+
+/// After a failure: what was logged still reaches the observer (with the forces of the last
+/// state, if they can be computed).
+pub(super) fn after_failure(sim: &mut Simulation, obs: &mut dyn Observer) {
+    if events(sim, obs).is_err() {
+        let d = &mut sim.data;
+        for e in &d.events[d.published..] {
+            obs.event(e);
+        }
+        d.published = d.events.len();
+    }
+}
+
+/// Starts the segment's recording: the current instant, unless a previous segment recorded it.
+pub(super) fn begin_recording(
+    sim: &mut Simulation,
+    obs: &mut dyn Observer,
+) -> Result<(), SimError> {
+    let next = match (sim.options.record_interval, sim.data.next_record) {
+        (None, _) => None,
+        (Some(_), Some(t)) if t >= sim.data.state.time => Some(t),
+        (Some(_), _) => Some(sim.data.state.time),
+    };
+    if let Some(s) = sim.data.stepper.as_mut() {
+        s.next_record = next;
+    }
+    samples(sim, None, sim.data.state.time, obs)
+}
+
+/// Records the samples due in (previous, t] from `step`'s dense output (or the current state
+/// when `step` is None).
+pub(super) fn samples(
+    sim: &mut Simulation,
+    step: Option<&Step<N>>,
+    t: f64,
+    obs: &mut dyn Observer,
+) -> Result<(), SimError> {
+    let (Some(interval), Some(next)) = (sim.options.record_interval, stepper(sim).next_record)
+    else {
+        return Ok(());
+    };
+    let d = &sim.data;
+    let mut tk = next;
+    let mut k = (tk / interval).round();
+    while tk <= t + 1e-12 {
+        let (state, q) = match step {
+            Some(st) => {
+                let y = st.interpolate(tk.min(st.t1()));
+                (state_at(&d.state, tk, &y), quadrature_of(&y))
+            }
+            None => (d.state, d.quadrature),
+        };
+        let s = ClosedLoop::at(&sim.model, &d.hands, &state)?;
+        obs.sample(&Sample {
+            model: &sim.model,
+            state: &state,
+            evaluation: &s.evaluation,
+            control: &s.control,
+            hands: &d.hands,
+            actuator_work: q[0],
+            friction_loss: q[1],
+            damping_loss: q[2],
+        });
+        k += 1.0;
+        tk = k * interval;
+    }
+    if let Some(s) = sim.data.stepper.as_mut() {
+        s.next_record = Some(tk);
+    }
+    sim.data.next_record = Some(tk);
+    Ok(())
+}
+
+/// The end of a step: its events to the observer, the books, and the drop test (`Some` when the
+/// object dropped).
+pub(super) fn at_step_end(
+    sim: &mut Simulation,
+    end: &StepEnd,
+    obs: &mut dyn Observer,
+) -> Result<Option<Termination>, SimError> {
+    events(sim, obs)?;
+    // (A step cut short at an event ends before `end.end_state`, which is not visited.)
+    if end.event_time.is_none() {
+        keep_books(sim, end);
+    }
+    track_motion(sim);
+    if dropped(sim) {
+        log(sim, EventKind::Dropped);
+        events(sim, obs)?;
+        samples(sim, None, sim.data.state.time, obs)?;
+        return Ok(Some(Termination::Dropped));
+    }
+    Ok(None)
+}
+
+/// At the end of a step not cut short: arms the slip-stop guard of sliding contacts that have
+/// slipped measurably, keeps the deepest unmodelled overlap and the largest force angles.
+fn keep_books(sim: &mut Simulation, end: &StepEnd) {
+    let law = sim.law();
+    let e = &end.closed_loop.evaluation;
+    let d = &mut sim.data;
+    for i in 0..FINGERS {
+        if let ContactMode::Sliding(dir) = d.state.modes[i] {
+            if law.slip_begun(&ContactReading::of(e, i), dir) {
+                d.slip_armed[i] = true;
+            }
+        }
+    }
+    let s = &end.end_state;
+    for i in 0..FINGERS {
+        if !s.locked[i] && !s.modes[i].touching() {
+            let clear = clearance(&sim.model, i, &e.contacts[i]);
+            if law.overlaps(clear) {
+                d.stats.max_unmodelled_overlap = d.stats.max_unmodelled_overlap.max(-clear);
+            } else {
+                d.overlap_reported[i] = false;
+            }
+        }
+    }
+    for i in 0..FINGERS {
+        let f = e.normal_force[i];
+        if s.modes[i].touching() && f > 0.0 {
+            let angle = (e.tangential_force[i] / f).atan().abs();
+            let m = &mut d.stats.max_force_angle[i];
+            *m = Some(m.map_or(angle, |m| m.max(angle)));
+        }
+    }
+}
+
+/// Keeps the last instant at which a joint of an unlocked finger or the object moved at or
+/// above the settle speed.
+fn track_motion(sim: &mut Simulation) {
+    let d = &mut sim.data;
+    if d.state.max_speed() >= sim.options.settle_speed {
+        d.last_motion = Some(d.state.time);
+    }
+}
+
+/// Whether no contact holds the object and it is the drop distance below the lowest fingertip.
+fn dropped(sim: &Simulation) -> bool {
+    let s = &sim.data.state;
+    if s.modes.iter().any(|m| m.touching()) {
+        return false;
+    }
+    let lowest = (0..FINGERS)
+        .filter(|&i| !s.locked[i])
+        .map(|i| sim.model.fingers[i].tip_position(&s.joint_angles(i)).y)
+        .fold(f64::INFINITY, f64::min);
+    s.object_position().y < lowest - sim.options.drop_distance
+}

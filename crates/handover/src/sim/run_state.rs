@@ -1,0 +1,116 @@
+//! Every mutable variable of a run, in one value grouped by the stage that writes it (like
+//! MuJoCo's `mjData`): clone it to save a run, put it back to resume it.
+
+use super::event::{Event, Stats};
+use crate::closed_loop::Vector;
+use crate::contact::GuardValues;
+use crate::control::GraspController;
+use crate::model::FINGERS;
+use crate::placement::Placement;
+use crate::state::State;
+use crate::strategy::{Giver, Receiver};
+use nalgebra::Vector3;
+
+/// The receiver's part of a scenario: its state machine, placements and contact time t_0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReceiverSetup {
+    /// The receiver's strategy.
+    pub strategy: Receiver,
+    /// Placements of fingers 3 and 4 on the object at t_0.
+    pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 3 and 4 at t_0 instead of the placements [rad].
+    pub joint_angles: Option<[Vector3<f64>; 2]>,
+    /// Contact time t_0 [s].
+    pub contact_time: f64,
+}
+
+/// The state of the stepper between two steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stepper {
+    /// The next step size to try [s].
+    pub step_size: f64,
+    /// y = [x, ẋ, quadratures] at the current state.
+    pub y: Vector,
+    /// ẏ there.
+    pub dy: Vector,
+    /// The guards there.
+    pub guards: GuardValues,
+    /// The next instant this segment records (None: it records nothing).
+    pub next_record: Option<f64>,
+}
+
+/// Every mutable variable of a run.
+#[derive(Debug, Clone)]
+pub struct RunState {
+    // --- integrate (t, x, ẋ), project (x, ẋ) and resolve (modes, rolling constants) ---
+    /// The plant state.
+    pub state: State,
+    /// The energy quadratures [∫u·q̇ dt, ∫friction power dt, ∫W dt] [J].
+    pub quadrature: [f64; 3],
+    /// The stepper (None before a segment starts: it restarts from the state).
+    pub(crate) stepper: Option<Stepper>,
+
+    // --- time events and resolve: the hands and their strategies ---
+    /// Controllers of the giver (fingers 1, 2) and the receiver (fingers 3, 4).
+    pub hands: [GraspController; 2],
+    /// The giver's strategy.
+    pub giver: Giver,
+    /// The receiver, if there is one.
+    pub receiver: Option<ReceiverSetup>,
+
+    // --- resolve and publish: per-contact bookkeeping ---
+    /// Per contact: whether a sliding contact has slipped measurably since it began to slide
+    /// (only then does its slip velocity's zero crossing mean that slip stopped).
+    pub(crate) slip_armed: [bool; FINGERS],
+    /// Per finger: whether its current overlap with the object (off its face) was reported.
+    pub(crate) overlap_reported: [bool; FINGERS],
+
+    // --- publish: the books ---
+    /// Every event so far.
+    pub(crate) events: Vec<Event>,
+    /// Events already given their forces and passed to the observer.
+    pub(crate) published: usize,
+    /// The next instant to record, kept across run segments.
+    pub(crate) next_record: Option<f64>,
+    /// Integration counters.
+    pub(crate) stats: Stats,
+    /// The last instant at which a speed was at or above the settle threshold.
+    pub(crate) last_motion: Option<f64>,
+    /// The time the run started.
+    pub(crate) start_time: f64,
+    /// Whether the run has started (its first segment's initial events are applied).
+    pub(crate) started: bool,
+}
+
+impl RunState {
+    /// A run about to start from `state`.
+    pub fn new(
+        state: State,
+        hands: [GraspController; 2],
+        giver: Giver,
+        receiver: Option<ReceiverSetup>,
+    ) -> Self {
+        RunState {
+            state,
+            quadrature: [0.0; 3],
+            stepper: None,
+            hands,
+            giver,
+            receiver,
+            slip_armed: [false; FINGERS],
+            overlap_reported: [false; FINGERS],
+            events: Vec::new(),
+            published: 0,
+            next_record: None,
+            stats: Stats::default(),
+            last_motion: None,
+            start_time: state.time,
+            started: false,
+        }
+    }
+
+    /// The receiver's strategy, if there is a receiver.
+    pub fn receiver_strategy(&self) -> Option<&Receiver> {
+        self.receiver.as_ref().map(|r| &r.strategy)
+    }
+}

@@ -1,0 +1,140 @@
+//! Stage 1, time events: the instants at which something happens on its own (the receiver's
+//! contact at t_0, the start of the transfer, the end of a ramp, a set-point kink), which bound
+//! the step, and what happens there.
+
+use super::event::{EventKind, SimError};
+use super::{publish, Simulation};
+use crate::contact::ModeReason;
+use crate::dynamics;
+use crate::model::{Hand, OBJECT};
+use crate::placement::place_finger;
+use crate::state::ContactMode;
+use crate::strategy::ReceiverPhase;
+use nalgebra::Vector3;
+
+/// The next time event after now, or the end time: where the step must end.
+pub(super) fn next(sim: &Simulation) -> f64 {
+    let d = &sim.data;
+    let t = d.state.time;
+    let mut next = sim.options.end_time;
+    let mut consider = |v: Option<f64>| {
+        if let Some(v) = v {
+            if v > t && v < next {
+                next = v;
+            }
+        }
+    };
+    consider(d.giver.next_time_event(t));
+    if let Some(r) = &d.receiver {
+        if r.strategy.phase == ReceiverPhase::Approaching {
+            consider(Some(r.contact_time));
+        }
+        consider(r.strategy.next_time_event(t));
+    }
+    consider(d.hands[0].next_kink(t));
+    consider(d.hands[1].next_kink(t));
+    next
+}
+
+/// Applies the time events due now; returns whether the vector field changed.
+pub(super) fn apply(sim: &mut Simulation) -> Result<bool, SimError> {
+    let t = sim.data.state.time;
+    let mut changed = false;
+    // The receiver's contact at t_0.
+    if let Some(r) = sim.data.receiver {
+        if r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12 {
+            place_receiver(sim, &r.placements, r.joint_angles)?;
+            changed = true;
+        }
+    }
+    let out0 = sim.evaluate_now()?.control[0];
+    let d = &mut sim.data;
+    let m0 = d.state.hand_measurement(Hand::Giver);
+    if let Some(p) = d.giver.on_time(&mut d.hands[0], &m0, &out0) {
+        publish::log(sim, EventKind::Phase(p));
+        changed = true;
+    }
+    let d = &mut sim.data;
+    if let Some(mut r) = d.receiver {
+        let m1 = d.state.hand_measurement(Hand::Receiver);
+        if let Some(p) = r.strategy.on_time(&mut d.hands[1], &m1) {
+            d.receiver = Some(r);
+            publish::log(sim, EventKind::Phase(p));
+            changed = true;
+        }
+    }
+    // A set-point kink needs only a restart of the stepper.
+    Ok(changed
+        || sim
+            .data
+            .hands
+            .iter()
+            .any(|h| h.next_kink(t - 1e-12) == Some(t)))
+}
+
+/// Places the receiver's fingers on the object as it is now, at rest, in rolling contact, and
+/// resolves the (inelastic) impact with the moving object.
+fn place_receiver(
+    sim: &mut Simulation,
+    placements: &[crate::placement::Placement; 2],
+    explicit: Option<[Vector3<f64>; 2]>,
+) -> Result<(), SimError> {
+    let model = &sim.model;
+    let state = &mut sim.data.state;
+    let pose = state.position.fixed_rows::<3>(OBJECT).into_owned();
+    let fingers = Hand::Receiver.fingers();
+    let time = state.time;
+    for (k, p) in placements.iter().enumerate() {
+        let i = fingers[k];
+        let failed = |reason: String| SimError::Placement {
+            time,
+            finger: i,
+            explicit: explicit.is_some(),
+            reason,
+        };
+        let q = match explicit {
+            Some(angles) => {
+                crate::placement::check_explicit(model, i, &angles[k], &pose).map_err(failed)?;
+                angles[k]
+            }
+            None => place_finger(model, i, &pose, p).map_err(|e| failed(e.to_string()))?,
+        };
+        state.set_joint_angles(i, &q);
+        state.set_joint_rates(i, &Vector3::zeros());
+        state.locked[i] = false;
+    }
+    let (_, _, c) = dynamics::kinematics_stage(model, &state.position, &state.velocity);
+    for i in fingers {
+        state.modes[i] = ContactMode::Rolling;
+        state.rolling_reference[i] = c[i].rolling_coordinate;
+    }
+    dynamics::project(model, state)?;
+    let (normal_impulse, tangential_impulse) = dynamics::project_velocity(model, state)?;
+    for i in fingers {
+        publish::log(
+            sim,
+            EventKind::Contact {
+                finger: i,
+                from: ContactMode::Separated,
+                to: ContactMode::Rolling,
+                reason: ModeReason::Placed,
+            },
+        );
+        publish::log(
+            sim,
+            EventKind::Impact {
+                finger: i,
+                normal_impulse: normal_impulse[i],
+                tangential_impulse: tangential_impulse[i],
+            },
+        );
+    }
+    let d = &mut sim.data;
+    if let Some(mut r) = d.receiver {
+        let m = d.state.hand_measurement(Hand::Receiver);
+        let p = r.strategy.touch(&mut d.hands[1], &m);
+        d.receiver = Some(r);
+        publish::log(sim, EventKind::Phase(p));
+    }
+    Ok(())
+}

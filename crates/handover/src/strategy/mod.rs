@@ -1,0 +1,31 @@
+//! Hand-over strategies as explicit state machines (docs/model.md, "Strategies"): the giver's (the paper's
+//! receiver-initiated Algorithm 1, and the giver-initiated baseline of its reference [5]) and the
+//! receiver's behaviours (the robotic Algorithm 2, MED 2014's estimating receiver, the
+//! insufficiently responsive one, and human-like variants).
+//!
+//! A strategy acts only through its hand's controller set points (grip law, load law, opening)
+//! and switches phase on time or on what its hand senses (its mass estimate, its fingertip
+//! velocities from its own kinematics). Each phase change is reported to the simulation, which
+//! logs it.
+
+//!
+//! - [`giver`]: the giver's strategies and phases;
+//! - [`receiver`]: the receiver's behaviours and phases;
+//! - [`rng`]: the seeded generator of the noisy profiles (and of the CLI's random sweeps).
+
+pub mod giver;
+pub mod receiver;
+pub mod rng;
+
+pub use giver::{Giver, GiverParams, GiverPhase, GiverStrategyKind};
+pub use receiver::{Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
+pub use rng::SplitMix64;
+
+/// A phase change, reported to the simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PhaseChange {
+    /// The giver entered a phase.
+    Giver(GiverPhase),
+    /// The receiver entered a phase.
+    Receiver(ReceiverPhase),
+}
