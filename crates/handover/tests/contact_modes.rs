@@ -24,6 +24,7 @@
 #![allow(clippy::unwrap_used)]
 
 use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
+use handover::contact::{law, ContactLaw};
 use handover::control::{GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
 use handover::model::{face_of, Elbow, Face, Friction, Hand, Model, FINGERS, OBJECT};
@@ -573,7 +574,11 @@ fn consistency(model: &Model, initial: [ContactMode; FINGERS], rec: &Recorder) -
 /// within 1e-10 s of slip deceleration ≲ 10 m/s²).
 fn assert_consistent(name: &str, c: &Consistency) {
     println!("{name}: {c:?}");
-    assert!(c.tension >= -1e-9, "{name}: tension {:e} N", c.tension);
+    assert!(
+        c.tension >= -law::FORCE_TOLERANCE,
+        "{name}: tension {:e} N",
+        c.tension
+    );
     assert!(
         c.cone <= 1.0 + 1e-9,
         "{name}: force outside the cone, ratio {}",
@@ -585,17 +590,17 @@ fn assert_consistent(name: &str, c: &Consistency) {
         c.sliding
     );
     assert!(
-        c.penetration <= 1e-9,
+        c.penetration <= law::GAP_TOLERANCE,
         "{name}: penetration {:e} m",
         c.penetration
     );
     assert!(
-        c.touching_gap <= 1e-9,
+        c.touching_gap <= law::GAP_TOLERANCE,
         "{name}: touching gap {:e} m",
         c.touching_gap
     );
     assert!(
-        c.wrong_slip <= 1e-9,
+        c.wrong_slip <= law::SPEED_TOLERANCE,
         "{name}: slip against its mode {:e} m/s",
         c.wrong_slip
     );
@@ -1385,15 +1390,13 @@ fn energy_balance_holds_through_sliding_phases() {
 /// negative at the event (docs/model.md, "Contact law and tolerances"): f for tension, μ f − |λ| for the cone, h_o/2 − |Y| for
 /// the face, σ·slip for a slip that stops.
 fn guard(model: &Model, r: &Rec, finger: usize, reason: ModeReason) -> Option<f64> {
-    let mu = model.friction.mu();
-    Some(match reason {
-        ModeReason::Tension => r.normal[finger],
-        ModeReason::ConeExceeded => mu * r.normal[finger] - r.tangential[finger].abs(),
-        ModeReason::OffFace => {
-            0.5 * model.object.height - r.contacts[finger].point_in_object.y.abs()
-        }
-        _ => return None,
-    })
+    let law = ContactLaw::of(model);
+    match reason {
+        ModeReason::Tension => Some(law.tension_margin(r.normal[finger])),
+        ModeReason::ConeExceeded => law.cone_margin(r.normal[finger], r.tangential[finger]),
+        ModeReason::OffFace => Some(law.face_margin(r.contacts[finger].point_in_object.y)),
+        _ => None,
+    }
 }
 
 #[test]

@@ -129,10 +129,9 @@ pub fn equilibrium_check(
     let settled = settle(&mut sim, SPEED, LIMIT, "both hands")?;
     let receiver_load = sim.data.hands[1].load_value(
         sim.data.state.time,
-        &[
-            sim.data.state.joint_angles(2),
-            sim.data.state.joint_angles(3),
-        ],
+        &Hand::Receiver
+            .fingers()
+            .map(|i| sim.data.state.joint_angles(i)),
     );
     if receiver_load == 0.0 {
         let rel = two_hand_relations(&sim.model, &sim.data.state, &sim.data.hands)

@@ -5,7 +5,7 @@
 //! Every guard fires when its value goes from ≥ 0 to < 0. An inactive guard (a condition that
 //! does not apply in the contact's mode, or a strategy phase without a guard) has the value +∞.
 
-use super::law::{ContactLaw, ContactReading, FORCE_TOLERANCE, SPEED_TOLERANCE};
+use super::law::{ContactLaw, FORCE_TOLERANCE, SPEED_TOLERANCE};
 use crate::closed_loop::ClosedLoop;
 use crate::dynamics::contact::clearance;
 use crate::model::{Model, FINGERS};
@@ -118,44 +118,59 @@ impl Guard {
         }
     }
 
-    /// Its value at a state whose closed loop is `s` (+∞ when inactive).
-    #[allow(clippy::too_many_arguments)]
-    pub fn value(
-        self,
-        law: &ContactLaw,
-        model: &Model,
-        state: &State,
-        s: &ClosedLoop,
-        giver: &Giver,
-        receiver: Option<&Receiver>,
-        slip_armed: &[bool; FINGERS],
-    ) -> f64 {
-        let reading = |i| ContactReading::of(&s.evaluation, i);
+    /// Its value at a state (+∞ when inactive).
+    pub fn value(self, at: &GuardInputs) -> f64 {
+        let (law, state, e) = (at.law, at.state, &at.closed_loop.evaluation);
+        let f = |i: usize| e.normal_force[i];
         let value = match self {
-            Guard::Tension(i) if state.modes[i].touching() => Some(law.tension_margin(&reading(i))),
+            Guard::Tension(i) if state.modes[i].touching() => Some(law.tension_margin(f(i))),
             Guard::Cone(i) if state.modes[i] == ContactMode::Rolling => {
-                law.cone_margin(&reading(i))
+                law.cone_margin(f(i), e.tangential_force[i])
             }
             Guard::SlipStop(i) => match state.modes[i] {
-                ContactMode::Sliding(dir) if slip_armed[i] => {
-                    Some(law.slip_margin(&reading(i), dir))
+                ContactMode::Sliding(dir) if at.slip_armed[i] => {
+                    Some(law.slip_margin(e.contacts[i].slip_velocity, dir))
                 }
                 _ => None,
             },
-            Guard::OffFace(i) if state.modes[i].touching() => Some(law.face_margin(&reading(i))),
+            Guard::OffFace(i) if state.modes[i].touching() => {
+                Some(law.face_margin(e.contacts[i].point_in_object.y))
+            }
             // A separated fingertip can strike its face only where the face is: beyond the
             // face's ends (|Y| > h_o / 2) it passes the object (corners are not modelled). The
             // tip's clearance from the object's outline equals the gap in front of the face: a
             // crossing there is an impact; anywhere else it is reported as an overlap.
             Guard::Clearance(i) if !state.modes[i].touching() && !state.locked[i] => {
-                Some(law.clearance_margin(clearance(model, i, &s.evaluation.contacts[i])))
+                Some(law.clearance_margin(clearance(at.model, i, &e.contacts[i])))
             }
-            Guard::Giver => giver.guard(&s.control[0]),
-            Guard::Receiver => receiver.and_then(|r| r.guard(&s.control[1])),
+            Guard::Giver => at.giver.guard(&at.closed_loop.control[0]),
+            Guard::Receiver => at
+                .receiver
+                .and_then(|r| r.guard(&at.closed_loop.control[1])),
             _ => None,
         };
         value.unwrap_or(INACTIVE)
     }
+}
+
+/// What the guards read: the law, the model, a state and its closed loop, the strategies and
+/// which slips have begun.
+#[derive(Debug, Clone, Copy)]
+pub struct GuardInputs<'a> {
+    /// The contact law.
+    pub law: &'a ContactLaw,
+    /// The model.
+    pub model: &'a Model,
+    /// The state.
+    pub state: &'a State,
+    /// The closed loop evaluated at the state.
+    pub closed_loop: &'a ClosedLoop,
+    /// The giver's strategy.
+    pub giver: &'a Giver,
+    /// The receiver's strategy, if there is a receiver.
+    pub receiver: Option<&'a Receiver>,
+    /// Per contact: whether its slip has begun.
+    pub slip_armed: &'a [bool; FINGERS],
 }
 
 /// The values of every guard at one state, by slot.
@@ -163,21 +178,9 @@ impl Guard {
 pub struct GuardValues(pub [f64; GUARDS]);
 
 impl GuardValues {
-    /// Every guard evaluated at a state whose closed loop is `s`.
-    pub fn at(
-        law: &ContactLaw,
-        model: &Model,
-        state: &State,
-        s: &ClosedLoop,
-        giver: &Giver,
-        receiver: Option<&Receiver>,
-        slip_armed: &[bool; FINGERS],
-    ) -> Self {
-        let mut g = [INACTIVE; GUARDS];
-        for (k, v) in g.iter_mut().enumerate() {
-            *v = Guard::from_slot(k).value(law, model, state, s, giver, receiver, slip_armed);
-        }
-        GuardValues(g)
+    /// Every guard evaluated at a state.
+    pub fn at(inputs: &GuardInputs) -> Self {
+        GuardValues(std::array::from_fn(|k| Guard::from_slot(k).value(inputs)))
     }
 
     /// The value of `guard`.

@@ -141,33 +141,34 @@ impl ContactLaw {
     }
 
     /// Tension guard: the normal force f_i, negative when the contact would pull [N].
-    pub fn tension_margin(&self, c: &ContactReading) -> f64 {
-        c.normal_force
+    pub fn tension_margin(&self, normal_force: f64) -> f64 {
+        normal_force
     }
 
     /// Cone guard: μ f_i − |λ_i|, negative outside the friction cone (None under ideal friction,
     /// whose rolling constraint never breaks) [N].
-    pub fn cone_margin(&self, c: &ContactReading) -> Option<f64> {
+    pub fn cone_margin(&self, normal_force: f64, tangential_force: f64) -> Option<f64> {
         self.mu
             .is_finite()
-            .then(|| self.mu * c.normal_force - c.tangential_force.abs())
+            .then(|| self.mu * normal_force - tangential_force.abs())
     }
 
-    /// Off-face guard: h_o/2 − |Y_i|, negative once the contact point has left the face [m].
-    pub fn face_margin(&self, c: &ContactReading) -> f64 {
-        self.half_height - c.height().abs()
+    /// Off-face guard: h_o/2 − |Y_i| for the contact height Y_i, negative once the contact point
+    /// has left the face [m].
+    pub fn face_margin(&self, height: f64) -> f64 {
+        self.half_height - height.abs()
     }
 
-    /// Slip-stop guard of a contact sliding in `dir`: the slip speed along its direction, which
-    /// crosses zero when the slip stops [m/s].
-    pub fn slip_margin(&self, c: &ContactReading, dir: SlipDirection) -> f64 {
-        dir.sign() * c.frame.slip_velocity
+    /// Slip-stop guard of a contact sliding in `dir` with slip velocity `slip`: the slip speed
+    /// along its direction, which crosses zero when the slip stops [m/s].
+    pub fn slip_margin(&self, slip: f64, dir: SlipDirection) -> f64 {
+        dir.sign() * slip
     }
 
-    /// Whether a contact sliding in `dir` has slipped measurably (its slip-stop guard is armed
-    /// from then on).
-    pub fn slip_begun(&self, c: &ContactReading, dir: SlipDirection) -> bool {
-        self.slip_margin(c, dir) > SLIP_SLACK
+    /// Whether a contact sliding in `dir` with slip velocity `slip` has slipped measurably (its
+    /// slip-stop guard is armed from then on).
+    pub fn slip_begun(&self, slip: f64, dir: SlipDirection) -> bool {
+        self.slip_margin(slip, dir) > SLIP_SLACK
     }
 
     /// Clearance guard of a separated tip: its clearance from the object's outline plus
@@ -206,7 +207,7 @@ impl ContactLaw {
                 ModeReason::ConeExceeded,
             )),
             ContactMode::Sliding(dir) => {
-                let v = self.slip_margin(c, dir);
+                let v = self.slip_margin(c.frame.slip_velocity, dir);
                 // Slip stopped (its velocity crossed zero), or a slip that has just begun
                 // accelerates against its direction: try rolling; the next pass turns it into
                 // sliding the other way if the cone fails.
@@ -244,7 +245,7 @@ impl ContactLaw {
                     || fr.slip_velocity.abs() > SPEED_TOLERANCE)
             }
             ContactMode::Sliding(dir) => {
-                let v = self.slip_margin(c, dir);
+                let v = self.slip_margin(c.frame.slip_velocity, dir);
                 !(f < -FORCE_TOLERANCE
                     || v < -SPEED_TOLERANCE
                     || (v.abs() <= SPEED_TOLERANCE

@@ -8,5 +8,5 @@
 pub mod guard;
 pub mod law;
 
-pub use guard::{Direction, Guard, GuardValues};
+pub use guard::{Direction, Guard, GuardInputs, GuardValues};
 pub use law::{ContactLaw, ContactReading, ModeReason};

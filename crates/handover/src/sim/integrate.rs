@@ -8,7 +8,7 @@ use super::project::Projection;
 use super::run_state::Stepper;
 use super::{publish, Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, vector_field, vector_of, Vector, N};
-use crate::contact::GuardValues;
+use crate::contact::{GuardInputs, GuardValues};
 use crate::dynamics::DynamicsError;
 use crate::integrate::{dopri5_step, step_factor, Step};
 
@@ -190,15 +190,15 @@ pub(super) fn guards_at(
     s: &crate::closed_loop::ClosedLoop,
 ) -> GuardValues {
     let d = &sim.data;
-    GuardValues::at(
-        &sim.law(),
-        &sim.model,
+    GuardValues::at(&GuardInputs {
+        law: &sim.law(),
+        model: &sim.model,
         state,
-        s,
-        &d.giver,
-        d.receiver_strategy(),
-        &d.slip_armed,
-    )
+        closed_loop: s,
+        giver: &d.giver,
+        receiver: d.receiver_strategy(),
+        slip_armed: &d.slip_armed,
+    })
 }
 
 fn diverged_step(sim: &Simulation, step: &Step<N>) -> SimError {

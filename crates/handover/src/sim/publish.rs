@@ -7,7 +7,6 @@ use super::integrate::stepper;
 use super::locate::StepEnd;
 use super::{Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, ClosedLoop, N};
-use crate::contact::ContactReading;
 use crate::dynamics::contact::clearance;
 use crate::integrate::Step;
 use crate::model::FINGERS;
@@ -145,7 +144,7 @@ fn keep_books(sim: &mut Simulation, end: &StepEnd) {
     let d = &mut sim.data;
     for i in 0..FINGERS {
         if let ContactMode::Sliding(dir) = d.state.modes[i] {
-            if law.slip_begun(&ContactReading::of(e, i), dir) {
+            if law.slip_begun(e.contacts[i].slip_velocity, dir) {
                 d.slip_armed[i] = true;
             }
         }

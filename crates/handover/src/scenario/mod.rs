@@ -1,0 +1,393 @@
+//! Scenarios: the serde schema of a scenario file (this file), its validation with user-facing
+//! errors ([`validate`]: a table of rules), and the compilation of a scenario into a
+//! [`Simulation`](crate::sim::Simulation) ([`build`]: the runtime types from the schema by `From`/`TryFrom`; errors
+//! phrased in scenario keys). The presets are the CLI's, files under `scenarios/`.
+//!
+//! Every key has a default (the paper's value, docs/model.md, "Defaults"), so a scenario file names only what
+//! it changes. Parsing is from strings: the library does no I/O.
+
+pub mod build;
+pub mod validate;
+
+use crate::control::OpeningGains;
+use crate::model::{Link, Model};
+use crate::placement::{Placement, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS};
+use crate::sim::Options;
+use crate::strategy::GiverStrategyKind;
+use serde::{Deserialize, Serialize};
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name, used for the output directory.
+    pub name: String,
+    /// One line saying what the scenario shows.
+    pub description: String,
+    /// The object.
+    pub object: ObjectSpec,
+    /// The fingers (all four identical).
+    pub fingers: FingerSpec,
+    /// The contact law.
+    pub contact: ContactSpec,
+    /// Gains shared by both hands.
+    pub controller: ControllerSpec,
+    /// The giver.
+    pub giver: GiverSpec,
+    /// The receiver.
+    pub receiver: ReceiverSpec,
+    /// Timeline.
+    pub timeline: TimelineSpec,
+    /// Numerical options.
+    pub simulation: SimulationSpec,
+}
+
+/// The object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectSpec {
+    /// Mass m_o [kg].
+    pub mass: f64,
+    /// Width l between the faces [m].
+    pub width: f64,
+    /// Height h_o of the faces [m].
+    pub height: f64,
+    /// Moment of inertia I_o [kg·m²].
+    pub inertia: f64,
+    /// Initial pose [x_o m, y_o m, θ_o rad].
+    pub pose: [f64; 3],
+}
+
+/// The fingers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FingerSpec {
+    /// The three links, base outwards.
+    pub links: [Link; 3],
+    /// Fingertip radius r [m].
+    pub tip_radius: f64,
+    /// Distance d between the bases of a hand's fingers [m].
+    pub base_spacing: f64,
+    /// Height h of the receiver's bases [m].
+    pub receiver_height: f64,
+}
+
+/// The tangential contact law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionKind {
+    /// Rolling never breaks.
+    Ideal,
+    /// Coulomb friction with μ.
+    Coulomb,
+}
+
+/// Contacts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactSpec {
+    /// `ideal` or `coulomb`.
+    pub friction: FrictionKind,
+    /// Friction coefficient μ (used under `coulomb`) [-].
+    pub mu: f64,
+}
+
+/// Gains shared by both hands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSpec {
+    /// Joint damping k_v [N·m·s/rad].
+    pub damping: f64,
+    /// Tangential gain γ_i [s²/kg].
+    pub tangential_gain: f64,
+}
+
+/// The giver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GiverSpec {
+    /// `receiver-initiated`, `giver-initiated` or `hold`.
+    pub strategy: GiverStrategyKind,
+    /// Grasp grip force f_d [N].
+    pub grip_force: f64,
+    /// Estimator gain γ_M [m²/(s²·kg)].
+    pub estimator_gain: f64,
+    /// Initial estimate m̂(0) [kg].
+    pub initial_estimate: f64,
+    /// ε_g of Algorithm 1 [m/s²].
+    pub grip_slope: f64,
+    /// f_end of Algorithm 1 [N].
+    pub final_grip: f64,
+    /// m_gf of the giver-initiated ramp [kg].
+    pub release_load: f64,
+    /// f_dgf of the giver-initiated ramp [N].
+    pub release_grip: f64,
+    /// How far each fingertip is driven outward when opening [m].
+    pub open_distance: f64,
+    /// Task-space stiffness of the opening [N/m].
+    pub open_stiffness: f64,
+    /// Task-space damping of the opening [N·s/m].
+    pub open_damping: f64,
+    /// Placements of fingers 1 and 2 (contact height, orientation, elbow).
+    pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 1 and 2 at t = 0 [rad], used instead of the placements
+    /// and checked against the faces (absent: placed by inverse kinematics).
+    pub joint_angles: Option<[[f64; 3]; 2]>,
+}
+
+/// The receiver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReceiverSpec {
+    /// `robot`, `estimating`, `weak`, `delayed`, `slow`, `hesitant`, `noisy`, or `none`.
+    pub behaviour: BehaviourSpec,
+    /// Initial grip f_init [N].
+    pub initial_grip: f64,
+    /// Grip slope ε_r [m/s²].
+    pub grip_slope: f64,
+    /// Load ramp rate μ_r [kg/s].
+    pub load_rate: f64,
+    /// Largest load term [kg]; absent: no cap (the weak receiver takes 0.02 kg when absent).
+    pub load_cap: Option<f64>,
+    /// Fixed grip of the weak receiver f_dr [N].
+    pub grip_force: f64,
+    /// Estimator gain γ_M [m²/(s²·kg)].
+    pub estimator_gain: f64,
+    /// Initial estimate of the estimating receiver [kg].
+    pub initial_estimate: f64,
+    /// Haptic-cue threshold on both fingertips' upward velocity [m/s].
+    pub cue_threshold: f64,
+    /// Delay of the `delayed` receiver [s].
+    pub delay: f64,
+    /// Rate factor of the `slow` receiver [-].
+    pub slow_factor: f64,
+    /// Load at which the `hesitant` receiver pauses [kg].
+    pub pause_load: f64,
+    /// Pause of the `hesitant` receiver [s].
+    pub pause_duration: f64,
+    /// Standard deviation of the `noisy` receiver's load knots [kg].
+    pub noise: f64,
+    /// Interval between the `noisy` receiver's knots [s].
+    pub noise_interval: f64,
+    /// Seed of the `noisy` receiver.
+    pub seed: u64,
+    /// Placements of fingers 3 and 4 at t_0.
+    pub placements: [Placement; 2],
+    /// Explicit joint angles of fingers 3 and 4 at t_0 [rad], used instead of the placements
+    /// and checked against the faces at t_0 (absent: placed by inverse kinematics).
+    pub joint_angles: Option<[[f64; 3]; 2]>,
+}
+
+/// A receiver behaviour, or none (the giver alone).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BehaviourSpec {
+    /// No receiver.
+    None,
+    /// Algorithm 2.
+    Robot,
+    /// MED 2014's estimating receiver.
+    Estimating,
+    /// Insufficiently responsive.
+    Weak,
+    /// Delayed ramp.
+    Delayed,
+    /// Slow ramp.
+    Slow,
+    /// Ramp with a pause.
+    Hesitant,
+    /// Noisy ramp.
+    Noisy,
+}
+
+/// Timeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimelineSpec {
+    /// Receiver contact t_0 [s].
+    pub receiver_contact: f64,
+    /// Start of the transfer t_start [s].
+    pub transfer_start: f64,
+    /// Duration Δt of the giver-initiated ramp [s].
+    pub transfer_duration: f64,
+    /// End of the simulation [s].
+    pub end: f64,
+}
+
+/// Numerical options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSpec {
+    /// Relative tolerance of the integrator [-].
+    pub relative_tolerance: f64,
+    /// Absolute tolerance on positions [rad, m].
+    pub position_tolerance: f64,
+    /// Absolute tolerance on velocities [rad/s, m/s].
+    pub velocity_tolerance: f64,
+    /// Largest step [s].
+    pub max_step: f64,
+    /// Event location tolerance [s].
+    pub event_tolerance: f64,
+    /// Recording interval [s].
+    pub record_interval: f64,
+    /// Speed below which everything counts as at rest [m/s, rad/s].
+    pub settle_speed: f64,
+    /// Distance below the lowest fingertip at which a free object counts as dropped [m].
+    pub drop_distance: f64,
+    /// Constraint violation that stops the run as diverged [m].
+    pub violation_limit: f64,
+}
+
+impl Default for ObjectSpec {
+    fn default() -> Self {
+        let o = Model::paper().object;
+        ObjectSpec {
+            mass: o.mass,
+            width: o.width,
+            height: o.height,
+            inertia: o.inertia,
+            pose: DEFAULT_OBJECT_POSE,
+        }
+    }
+}
+
+impl Default for FingerSpec {
+    fn default() -> Self {
+        FingerSpec {
+            links: crate::model::paper_links(),
+            tip_radius: 0.01,
+            base_spacing: 0.02,
+            receiver_height: 0.14,
+        }
+    }
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        ContactSpec {
+            friction: FrictionKind::Ideal,
+            mu: 1.0,
+        }
+    }
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        ControllerSpec {
+            damping: 0.001,
+            tangential_gain: 0.001,
+        }
+    }
+}
+
+impl Default for GiverSpec {
+    fn default() -> Self {
+        let o = OpeningGains::default();
+        GiverSpec {
+            strategy: GiverStrategyKind::ReceiverInitiated,
+            grip_force: 4.5,
+            estimator_gain: 0.1,
+            initial_estimate: 0.02,
+            grip_slope: 50.0,
+            final_grip: 0.5,
+            release_load: 0.0,
+            release_grip: 0.1,
+            open_distance: o.distance,
+            open_stiffness: o.stiffness,
+            open_damping: o.damping,
+            placements: [TABLE_II_PLACEMENTS[0], TABLE_II_PLACEMENTS[1]],
+            joint_angles: None,
+        }
+    }
+}
+
+impl Default for ReceiverSpec {
+    fn default() -> Self {
+        ReceiverSpec {
+            behaviour: BehaviourSpec::Robot,
+            initial_grip: 0.5,
+            grip_slope: 50.0,
+            load_rate: 0.16,
+            load_cap: None,
+            grip_force: 0.1,
+            estimator_gain: 0.8,
+            initial_estimate: 0.02,
+            cue_threshold: 0.009,
+            delay: 0.3,
+            slow_factor: 0.5,
+            pause_load: 0.04,
+            pause_duration: 0.3,
+            noise: 0.005,
+            noise_interval: 0.05,
+            seed: 1,
+            placements: [TABLE_II_PLACEMENTS[2], TABLE_II_PLACEMENTS[3]],
+            joint_angles: None,
+        }
+    }
+}
+
+impl Default for TimelineSpec {
+    fn default() -> Self {
+        TimelineSpec {
+            receiver_contact: 5.5,
+            transfer_start: 6.5,
+            transfer_duration: 0.5,
+            end: 12.0,
+        }
+    }
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        let o = Options::default();
+        SimulationSpec {
+            relative_tolerance: o.relative_tolerance,
+            position_tolerance: o.position_tolerance,
+            velocity_tolerance: o.velocity_tolerance,
+            max_step: o.max_step,
+            event_tolerance: o.event_tolerance,
+            record_interval: 1e-3,
+            settle_speed: o.settle_speed,
+            drop_distance: o.drop_distance,
+            violation_limit: o.violation_limit,
+        }
+    }
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "fig1".into(),
+            description: "The paper's Fig. 1: a robotic receiver and the receiver-initiated giver"
+                .into(),
+            object: ObjectSpec::default(),
+            fingers: FingerSpec::default(),
+            contact: ContactSpec::default(),
+            controller: ControllerSpec::default(),
+            giver: GiverSpec::default(),
+            receiver: ReceiverSpec::default(),
+            timeline: TimelineSpec::default(),
+            simulation: SimulationSpec::default(),
+        }
+    }
+}
+
+/// A scenario value that is out of range or inconsistent.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} = {value}: expected {expected}")]
+pub struct InvalidValue {
+    /// Dotted key, e.g. `object.mass`.
+    pub key: String,
+    /// The value as given.
+    pub value: String,
+    /// What was expected.
+    pub expected: String,
+}
+
+/// A placement as a message shows it.
+pub(crate) fn placement_text(p: &Placement) -> String {
+    format!(
+        "{{ contact_height = {}, orientation = {}, elbow = {:?} }}",
+        p.contact_height, p.orientation, p.elbow
+    )
+}

@@ -1,0 +1,307 @@
+//! Validation of a scenario as a table of rules: each key with the rule its value must meet.
+//! Every problem is reported, each with its dotted key, its value and what was expected.
+
+use super::{BehaviourSpec, InvalidValue, Scenario};
+
+/// What a value must be. Every rule also requires a finite number.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Rule {
+    /// v > 0.
+    Positive,
+    /// v ≥ 0.
+    NonNegative,
+    /// Any finite number.
+    Finite,
+    /// Any finite angle.
+    Angle,
+    /// 0 < v < 1 (a tolerance).
+    Tolerance,
+}
+
+impl Rule {
+    fn holds(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Rule::Positive => v > 0.0,
+                Rule::NonNegative => v >= 0.0,
+                Rule::Finite | Rule::Angle => true,
+                Rule::Tolerance => v > 0.0 && v < 1.0,
+            }
+    }
+
+    fn expected(self) -> &'static str {
+        match self {
+            Rule::Positive => "a positive number",
+            Rule::NonNegative => "a number ≥ 0",
+            Rule::Finite => "a finite number",
+            Rule::Angle => "a finite angle",
+            Rule::Tolerance => "a positive number below 1",
+        }
+    }
+}
+
+use Rule::{Angle, Finite, NonNegative, Positive, Tolerance};
+
+/// One line of the table: a scalar key, how to read it and its rule; or a group of keys whose
+/// rules depend on other values (indexed keys, optional keys, orderings).
+enum Entry {
+    Key(&'static str, fn(&Scenario) -> f64, Rule),
+    Group(fn(&Scenario, &mut Report)),
+}
+
+use Entry::{Group, Key};
+
+/// The rules, in the order of the schema (the order in which problems are reported).
+const RULES: &[Entry] = &[
+    Key("object.mass", |s| s.object.mass, Positive),
+    Key("object.width", |s| s.object.width, Positive),
+    Key("object.height", |s| s.object.height, Positive),
+    Key("object.inertia", |s| s.object.inertia, Positive),
+    Group(pose),
+    Group(links),
+    Key("fingers.tip_radius", |s| s.fingers.tip_radius, Positive),
+    Key("fingers.base_spacing", |s| s.fingers.base_spacing, Finite),
+    Key(
+        "fingers.receiver_height",
+        |s| s.fingers.receiver_height,
+        Finite,
+    ),
+    Key("contact.mu", |s| s.contact.mu, NonNegative),
+    Key("controller.damping", |s| s.controller.damping, NonNegative),
+    Key(
+        "controller.tangential_gain",
+        |s| s.controller.tangential_gain,
+        Positive,
+    ),
+    Key("giver.grip_force", |s| s.giver.grip_force, Positive),
+    Key("giver.estimator_gain", |s| s.giver.estimator_gain, Positive),
+    Key(
+        "giver.initial_estimate",
+        |s| s.giver.initial_estimate,
+        Finite,
+    ),
+    Key("giver.grip_slope", |s| s.giver.grip_slope, NonNegative),
+    Key("giver.final_grip", |s| s.giver.final_grip, NonNegative),
+    Key("giver.release_load", |s| s.giver.release_load, Finite),
+    Key("giver.release_grip", |s| s.giver.release_grip, NonNegative),
+    Key("giver.open_distance", |s| s.giver.open_distance, Positive),
+    Key("giver.open_stiffness", |s| s.giver.open_stiffness, Positive),
+    Key("giver.open_damping", |s| s.giver.open_damping, NonNegative),
+    Key(
+        "receiver.initial_grip",
+        |s| s.receiver.initial_grip,
+        NonNegative,
+    ),
+    Key(
+        "receiver.grip_slope",
+        |s| s.receiver.grip_slope,
+        NonNegative,
+    ),
+    Key("receiver.load_rate", |s| s.receiver.load_rate, Positive),
+    Group(load_cap),
+    Key(
+        "receiver.grip_force",
+        |s| s.receiver.grip_force,
+        NonNegative,
+    ),
+    Key(
+        "receiver.estimator_gain",
+        |s| s.receiver.estimator_gain,
+        Positive,
+    ),
+    Key(
+        "receiver.initial_estimate",
+        |s| s.receiver.initial_estimate,
+        Finite,
+    ),
+    Key(
+        "receiver.cue_threshold",
+        |s| s.receiver.cue_threshold,
+        Positive,
+    ),
+    Key("receiver.delay", |s| s.receiver.delay, NonNegative),
+    Key("receiver.slow_factor", |s| s.receiver.slow_factor, Positive),
+    Key("receiver.pause_load", |s| s.receiver.pause_load, Positive),
+    Key(
+        "receiver.pause_duration",
+        |s| s.receiver.pause_duration,
+        NonNegative,
+    ),
+    Key("receiver.noise", |s| s.receiver.noise, NonNegative),
+    Key(
+        "receiver.noise_interval",
+        |s| s.receiver.noise_interval,
+        Positive,
+    ),
+    Group(placements),
+    Key("timeline.end", |s| s.timeline.end, Positive),
+    Key(
+        "timeline.receiver_contact",
+        |s| s.timeline.receiver_contact,
+        NonNegative,
+    ),
+    Group(transfer_start),
+    Key(
+        "timeline.transfer_duration",
+        |s| s.timeline.transfer_duration,
+        Positive,
+    ),
+    Key(
+        "simulation.relative_tolerance",
+        |s| s.simulation.relative_tolerance,
+        Tolerance,
+    ),
+    Key(
+        "simulation.position_tolerance",
+        |s| s.simulation.position_tolerance,
+        Tolerance,
+    ),
+    Key(
+        "simulation.velocity_tolerance",
+        |s| s.simulation.velocity_tolerance,
+        Tolerance,
+    ),
+    Key("simulation.max_step", |s| s.simulation.max_step, Positive),
+    Key(
+        "simulation.event_tolerance",
+        |s| s.simulation.event_tolerance,
+        Positive,
+    ),
+    Key(
+        "simulation.record_interval",
+        |s| s.simulation.record_interval,
+        Positive,
+    ),
+    Key(
+        "simulation.settle_speed",
+        |s| s.simulation.settle_speed,
+        Positive,
+    ),
+    Key(
+        "simulation.drop_distance",
+        |s| s.simulation.drop_distance,
+        Positive,
+    ),
+    Key(
+        "simulation.violation_limit",
+        |s| s.simulation.violation_limit,
+        Positive,
+    ),
+];
+
+/// A value as a message shows it: plainly at ordinary magnitudes, in exponent form otherwise.
+pub(super) fn show(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// The problems found so far.
+struct Report(Vec<InvalidValue>);
+
+impl Report {
+    /// Records `key` = `value` unless it is finite and `ok`.
+    fn check(&mut self, key: String, value: f64, ok: bool, expected: impl Into<String>) {
+        if !ok || !value.is_finite() {
+            self.0.push(InvalidValue {
+                key,
+                value: show(value),
+                expected: expected.into(),
+            });
+        }
+    }
+
+    fn rule(&mut self, key: String, value: f64, rule: Rule) {
+        self.check(key, value, rule.holds(value), rule.expected());
+    }
+}
+
+fn pose(s: &Scenario, r: &mut Report) {
+    for (k, v) in s.object.pose.iter().enumerate() {
+        r.rule(format!("object.pose[{k}]"), *v, Finite);
+    }
+}
+
+fn links(s: &Scenario, r: &mut Report) {
+    for (j, link) in s.fingers.links.iter().enumerate() {
+        let key = |n: &str| format!("fingers.links[{j}].{n}");
+        r.rule(key("length"), link.length, Positive);
+        r.rule(key("mass"), link.mass, Positive);
+        r.rule(key("inertia"), link.inertia, Positive);
+        r.check(
+            key("com_offset"),
+            link.com_offset,
+            (0.0..=link.length).contains(&link.com_offset),
+            "a distance between 0 and the link's length",
+        );
+    }
+}
+
+fn load_cap(s: &Scenario, r: &mut Report) {
+    if let Some(cap) = s.receiver.load_cap {
+        r.rule("receiver.load_cap".into(), cap, NonNegative);
+    }
+}
+
+fn placements(s: &Scenario, r: &mut Report) {
+    let half = 0.5 * s.object.height;
+    let hands = [
+        ("giver", &s.giver.placements, &s.giver.joint_angles),
+        ("receiver", &s.receiver.placements, &s.receiver.joint_angles),
+    ];
+    for (hand, placements, _) in hands {
+        for (k, p) in placements.iter().enumerate() {
+            r.check(
+                format!("{hand}.placements[{k}].contact_height"),
+                p.contact_height,
+                p.contact_height.abs() <= half,
+                format!("a height on the face, within ±h_o/2 = ±{half} m"),
+            );
+            r.rule(
+                format!("{hand}.placements[{k}].orientation"),
+                p.orientation,
+                Angle,
+            );
+        }
+    }
+    for (hand, _, angles) in hands {
+        for (k, a) in angles.iter().flatten().enumerate() {
+            for (j, v) in a.iter().enumerate() {
+                r.rule(format!("{hand}.joint_angles[{k}][{j}]"), *v, Angle);
+            }
+        }
+    }
+}
+
+fn transfer_start(s: &Scenario, r: &mut Report) {
+    let t = &s.timeline;
+    r.check(
+        "timeline.transfer_start".into(),
+        t.transfer_start,
+        s.receiver.behaviour == BehaviourSpec::None || t.transfer_start >= t.receiver_contact,
+        format!(
+            "a time at or after timeline.receiver_contact ({} s)",
+            t.receiver_contact
+        ),
+    );
+}
+
+impl Scenario {
+    /// Checks every value against its rule ([`RULES`]); returns all problems found.
+    pub fn validate(&self) -> Result<(), Vec<InvalidValue>> {
+        let mut r = Report(Vec::new());
+        for entry in RULES {
+            match entry {
+                Key(key, get, rule) => r.rule((*key).into(), get(self), *rule),
+                Group(check) => check(self, &mut r),
+            }
+        }
+        if r.0.is_empty() {
+            Ok(())
+        } else {
+            Err(r.0)
+        }
+    }
+}
