@@ -23,7 +23,7 @@
 //! f_d (l + 2r)/(2r) along the horizontal span is exactly the normal force of the static grasp.
 #![allow(clippy::unwrap_used)]
 
-use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
+use handover::analysis::{closed_loop_evaluation, settle};
 use handover::contact::{law, ContactLaw};
 use handover::control::{GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
@@ -31,9 +31,7 @@ use handover::model::{face_of, Elbow, Face, Friction, Hand, Model, FINGERS, OBJE
 use handover::placement::Placement;
 use handover::placement::{place_finger, placed_state, table_ii_joints, TABLE_II_PLACEMENTS};
 use handover::scenario::{BehaviourSpec, FrictionKind, Scenario};
-use handover::sim::{
-    Event, EventKind, ModeReason, Observer, Options, Report, Sample, Simulation, Termination,
-};
+use handover::sim::{Event, EventKind, ModeReason, Options, Report, Simulation, Termination};
 use handover::state::{ContactMode, Coordinates, SlipDirection, State};
 use handover::strategy::GiverStrategyKind;
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
@@ -41,96 +39,7 @@ use std::f64::consts::PI;
 use std::sync::OnceLock;
 
 mod common;
-
-// ---------------------------------------------------------------------------------------------
-// Recording
-// ---------------------------------------------------------------------------------------------
-
-/// What the tests keep of one recorded instant.
-#[derive(Debug, Clone, Copy)]
-struct Rec {
-    state: State,
-    normal: [f64; FINGERS],
-    tangential: [f64; FINGERS],
-    contacts: [ContactFrame; FINGERS],
-    acceleration: Coordinates,
-    /// Kinetic plus gravitational potential energy of fingers and object [J].
-    energy: f64,
-    /// ∫u·q̇ dt [J].
-    work: f64,
-    /// ∫ friction power dt [J].
-    friction: f64,
-    /// ∫W dt [J].
-    damping: f64,
-    /// The Lyapunov function (24) [J].
-    lyapunov: f64,
-}
-
-impl Rec {
-    fn t(&self) -> f64 {
-        self.state.time
-    }
-}
-
-#[derive(Debug, Default)]
-struct Recorder {
-    recs: Vec<Rec>,
-    events: Vec<Event>,
-}
-
-impl Observer for Recorder {
-    fn sample(&mut self, s: &Sample) {
-        let e = s.evaluation;
-        let r = Rec {
-            state: *s.state,
-            normal: e.normal_force,
-            tangential: e.tangential_force,
-            contacts: e.contacts,
-            acceleration: e.acceleration,
-            energy: dynamics::kinetic_energy(s.model, s.state)
-                + dynamics::potential_energy(s.model, s.state),
-            work: s.actuator_work,
-            friction: s.friction_loss,
-            damping: s.damping_loss,
-            lyapunov: lyapunov(s.model, s.state, s.hands),
-        };
-        // A resumed run records its first instant again: keep the newer record.
-        match self.recs.last_mut() {
-            Some(last) if last.t() == r.t() => *last = r,
-            _ => self.recs.push(r),
-        }
-    }
-
-    fn event(&mut self, e: &Event) {
-        self.events.push(*e);
-    }
-}
-
-impl Recorder {
-    /// Contact events (finger, from, to, reason) with their times.
-    fn contact_events(&self) -> Vec<(f64, usize, ContactMode, ContactMode, ModeReason)> {
-        self.events
-            .iter()
-            .filter_map(|e| match e.kind {
-                EventKind::Contact {
-                    finger,
-                    from,
-                    to,
-                    reason,
-                } => Some((e.time, finger, from, to, reason)),
-                _ => None,
-            })
-            .collect()
-    }
-
-    fn samples_between(&self, a: f64, b: f64) -> Vec<Rec> {
-        self.recs
-            .iter()
-            .filter(|r| r.t() > a && r.t() < b)
-            .copied()
-            .collect()
-    }
-}
+use common::observers::{Rec, Recorder};
 
 // ---------------------------------------------------------------------------------------------
 // Set-ups
@@ -619,6 +528,13 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
     let (l, r) = (model.object.width, model.fingers[0].tip_radius);
     let big_f = grip * (l + 2.0 * r) / (2.0 * r);
     assert!(2.0 * mu * big_f < m_o * g);
+    let (t_slide, t_off) = slide_events(&rec, &report);
+    check_sliding_phase(&model, &rec, mu, big_f, (t_slide, t_off));
+    check_slide_event_times(&seg, &model, mu, (t_slide, t_off));
+}
+
+/// The squeeze's events: both contacts start to slide together, then reach the face's end.
+fn slide_events(rec: &Recorder, report: &Report) -> (f64, f64) {
     let ev = rec.contact_events();
     // Both contacts start to slide together (the grasp is symmetric), the fingertips moving up
     // relative to the object: along +t on the left face (t = +y) and −t on the right (t = −y).
@@ -640,7 +556,16 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
         .0;
     assert!(!matches!(report.termination, Termination::Failed(_)));
 
-    // Inside the sliding phase: the measured change of ẏ_o over two intervals against Simpson's
+    (t_slide, t_off)
+}
+
+/// Inside the sliding phase (t_slide, t_off): ÿ_o against −g + μΣf/m_o and −g + 2μF/m_o, and
+/// Newton–Euler for the object.
+fn check_sliding_phase(model: &Model, rec: &Recorder, mu: f64, big_f: f64, phase: (f64, f64)) {
+    let (t_slide, t_off) = phase;
+    let (m_o, g) = (model.object.mass, model.gravity);
+    let r = model.fingers[0].tip_radius;
+    // The measured change of ẏ_o over two intervals against Simpson's
     // rule on ÿ_o = −g + μ(f_1 + f_2)/m_o (vertical faces: the normals carry no weight).
     let w = rec.samples_between(t_slide + 1e-3, t_off - 1e-3);
     assert!(w.len() > 400, "{} samples", w.len());
@@ -713,7 +638,11 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
         worst_theta <= 1e-12,
         "the faces tilted: θ_o = {worst_theta:e}"
     );
+}
 
+/// The cone and face events of the squeeze at their located times.
+fn check_slide_event_times(seg: &Simulation, model: &Model, mu: f64, events: (f64, f64)) {
+    let (t_slide, t_off) = events;
     // The cone and face events at their located times, against zeros extrapolated from states
     // integrated to fixed times before them.
     let mu_f_minus_lambda = |s: &Simulation| {
@@ -721,10 +650,8 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
         mu * e.normal_force[0] - e.tangential_force[0].abs()
     };
     let half = 0.5 * model.object.height;
-    let t_cone = extrapolated_zero(&seg, t_slide, mu_f_minus_lambda);
-    let t_face = extrapolated_zero(&seg, t_off, |s| {
-        half - contact(s, 0).point_in_object.y.abs()
-    });
+    let t_cone = extrapolated_zero(seg, t_slide, mu_f_minus_lambda);
+    let t_face = extrapolated_zero(seg, t_off, |s| half - contact(s, 0).point_in_object.y.abs());
     println!(
         "cone event {t_slide:.12} s vs extrapolated {t_cone:.12} s ({:.1e} s); face event {t_off:.12} s vs {t_face:.12} s ({:.1e} s)",
         t_slide - t_cone,
@@ -845,8 +772,14 @@ fn sliding_contacts_stick_again_where_the_slip_velocity_crosses_zero() {
 fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_the_object_falls_freely(
 ) {
     let run = separation_run();
-    let model = run.sim.model;
-    let g = model.gravity;
+    let te2 = check_separations(&run);
+    check_free_fall(&run, te2);
+    check_drop(&run);
+}
+
+/// The two separations at the zero of the normal force: against the closed form, against a
+/// zero extrapolated from states before it, and against a finer run. Returns the second one.
+fn check_separations(run: &SeparationRun) -> f64 {
     let sep: Vec<_> = run
         .rec
         .contact_events()
@@ -901,7 +834,12 @@ fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_th
     assert_eq!(fine_sep.len(), 2);
     assert!((fine_sep[0] - te1).abs() <= 1e-8 && (fine_sep[1] - te2).abs() <= 1e-8);
 
-    // Free fall from the second separation: the exact parabola.
+    te2
+}
+
+/// Free fall from the second separation `te2`: the exact parabola.
+fn check_free_fall(run: &SeparationRun, te2: f64) {
+    let g = run.sim.model.gravity;
     let reference = *run
         .rec
         .recs
@@ -943,8 +881,11 @@ fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_th
     // 0.06 m coordinates.
     assert!(worst_p <= 1e-12, "position error {worst_p:e} m");
     assert!(worst_v <= 1e-11, "velocity error {worst_v:e} m/s");
+}
 
-    // The drop: reported once the object is drop_distance below the lowest fingertip.
+/// The drop: reported once the object is drop_distance below the lowest fingertip.
+fn check_drop(run: &SeparationRun) {
+    let model = run.sim.model;
     assert_eq!(run.report.termination, Termination::Dropped);
     assert!(matches!(
         run.rec.events.last().map(|e| e.kind),
@@ -1075,6 +1016,13 @@ fn impulses(rec: &Recorder, i: usize) -> Vec<(f64, f64, f64)> {
 #[test]
 fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
     let seg = impact_setup(Friction::Ideal, 2e-4, 0.1, [0.0; 3]);
+    let te = check_impact_without_penetration(&seg);
+    check_impact_balance(&seg, te);
+}
+
+/// The driven fingertip's one impact: located, logged as a rolling impact, and with no
+/// penetration at any recorded instant (every 10 µs) nor just before it. Returns its time.
+fn check_impact_without_penetration(seg: &Simulation) -> f64 {
     let mut sim = seg.clone();
     let mut rec = Recorder::default();
     let report = sim.run(&mut rec);
@@ -1086,20 +1034,36 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
         && e.2 == ContactMode::Separated
         && e.3 == ContactMode::Rolling
         && e.4 == ModeReason::Impact));
-    // No penetration at any recorded instant (every 10 µs), nor just before the located impact.
     let c = consistency(&sim.model, seg.data.state.modes, &rec);
     let min_gap = rec
         .recs
         .iter()
         .map(|r| r.contacts[0].gap)
         .fold(f64::INFINITY, f64::min);
-    let pre = run_until(&seg, te - 2e-10);
+    let pre = run_until(seg, te - 2e-10);
     let k = contact(&pre, 0);
     let gap_at_impact = k.gap - k.approach_velocity * 2e-10;
+    println!(
+        "impact at {te:.12} s: gap at impact {gap_at_impact:.1e} m, smallest recorded gap {min_gap:.1e} m"
+    );
+    assert_consistent("impact (ideal)", &c);
+    assert!(min_gap >= -1e-9, "penetration {min_gap:e} m");
+    assert!(
+        (-1e-9..=1e-9).contains(&gap_at_impact),
+        "gap at impact {gap_at_impact:e} m"
+    );
+    te
+}
+
+/// The impact at `te` re-run from just before it: the impulse balances the finger's and the
+/// object's momentum, and the kinetic energy lost is ½ Δẋᵀ M Δẋ (a perfectly inelastic impact
+/// is the M-orthogonal projection); afterwards the contact neither approaches nor slips.
+fn check_impact_balance(seg: &Simulation, te: f64) {
+    let model = seg.model;
     // Velocities just before and after, corrected to the impact instant by the accelerations
     // there (the remaining error is of order jerk·δ², with δ = 1e-8 s).
     let delta = 1e-8;
-    let minus = run_until(&seg, te - delta);
+    let minus = run_until(seg, te - delta);
     let mut plus = minus.clone();
     plus.options.end_time = te + delta;
     plus.options.record_interval = None;
@@ -1116,32 +1080,24 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
     let v_minus = minus.data.state.velocity + acc(&minus) * (t_hit - minus.data.state.time);
     let v_plus = plus.data.state.velocity - acc(&plus) * (plus.data.state.time - t_hit);
     let (object_res, finger_res) =
-        impulse_balance(&sim.model, &plus.data.state, &v_minus, &v_plus, 0, p, p_t);
+        impulse_balance(&model, &plus.data.state, &v_minus, &v_plus, 0, p, p_t);
     let ke = |v: &Coordinates| {
         let mut s = plus.data.state;
         s.velocity = *v;
-        dynamics::kinetic_energy(&sim.model, &s)
+        dynamics::kinetic_energy(&model, &s)
     };
     let (ke_minus, ke_plus) = (ke(&v_minus), ke(&v_plus));
-    // A perfectly inelastic impact is the M-orthogonal projection: it removes ½ Δẋᵀ M Δẋ.
     let dv = v_plus - v_minus;
     let mut dv_state = plus.data.state;
     dv_state.velocity = dv;
-    let loss = dynamics::kinetic_energy(&sim.model, &dv_state);
+    let loss = dynamics::kinetic_energy(&model, &dv_state);
     let after = contact(&plus, 0);
     println!(
-        "impact at {te:.12} s (re-run: {t_hit:.12} s): P = {p:.6e} N·s, P_t = {p_t:.6e} N·s; gap at impact {gap_at_impact:.1e} m, \
-         smallest recorded gap {min_gap:.1e} m; momentum residuals object {object_res:.1e}, finger {finger_res:.1e}; \
+        "impact re-run: {t_hit:.12} s: P = {p:.6e} N·s, P_t = {p_t:.6e} N·s; momentum residuals object {object_res:.1e}, finger {finger_res:.1e}; \
          KE {ke_minus:.9e} → {ke_plus:.9e} J (loss {:.9e} J, ½ΔẋᵀMΔẋ = {loss:.9e} J); after: approach {:.1e} m/s, slip {:.1e} m/s",
         ke_minus - ke_plus,
         after.approach_velocity,
         after.slip_velocity
-    );
-    assert_consistent("impact (ideal)", &c);
-    assert!(min_gap >= -1e-9, "penetration {min_gap:e} m");
-    assert!(
-        (-1e-9..=1e-9).contains(&gap_at_impact),
-        "gap at impact {gap_at_impact:e} m"
     );
     assert!((t_hit - te).abs() <= 2e-10);
     assert!(p > 0.0);
@@ -1301,8 +1257,13 @@ fn energy_balance(mu: f64, w: &[Rec], events: &[Event]) -> (f64, f64, f64, f64) 
 
 #[test]
 fn energy_balance_holds_through_sliding_phases() {
-    // The squeezed object sliding down (μ = 0.02), from the start (rolling) through the cone
-    // event to the face's end.
+    check_squeeze_energy_balance();
+    check_weak_receiver_energy_balance();
+}
+
+/// The squeezed object sliding down (μ = 0.02), from the start (rolling) through the cone event
+/// to the face's end: ΔE = ∫u·q̇ − ∫friction, and V + ∫W + ∫friction constant.
+fn check_squeeze_energy_balance() {
     let (_, _, _, rec) = slide_run();
     let ev = rec.contact_events();
     let t_slide = ev[0].0;
@@ -1350,9 +1311,11 @@ fn energy_balance_holds_through_sliding_phases() {
     assert!(rate <= 1e-7, "friction loss rate off by {rate:e}");
     assert!(growth > 0.0);
     assert!(lyap <= 1e-10, "{lyap:e}");
+}
 
-    // The weak receiver under Coulomb μ = 1: the receiver slides from ≈ 6.91 s, the giver opens
-    // at 7 s, the object slides out past the receiver's fingertips at ≈ 7.06 s.
+/// The weak receiver under Coulomb μ = 1: the receiver slides from ≈ 6.91 s, the giver opens at
+/// 7 s, the object slides out past the receiver's fingertips at ≈ 7.06 s.
+fn check_weak_receiver_energy_balance() {
     for run in &weak_runs()[..2] {
         let ev = run.rec.contact_events();
         let t_off = ev
@@ -1403,29 +1366,7 @@ fn guard(model: &Model, r: &Rec, finger: usize, reason: ModeReason) -> Option<f6
 fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
     let runs = weak_runs();
     let reference = &runs[1]; // max step 0.002 s, relative tolerance 1e-10
-    let key = |run: &WeakRun| -> Vec<(usize, ContactMode, ContactMode, ModeReason)> {
-        run.rec
-            .contact_events()
-            .iter()
-            .map(|e| (e.1, e.2, e.3, e.4))
-            .collect()
-    };
-    for run in runs {
-        println!(
-            "max step {} s, rtol {:e}: {:?} at {:.6} s, {} steps",
-            run.max_step,
-            run.relative_tolerance,
-            run.report.termination,
-            run.report.end_time,
-            run.report.stats.steps
-        );
-        assert_eq!(run.report.termination, Termination::Dropped);
-        assert_eq!(
-            key(run),
-            key(reference),
-            "the same contact events in the same order"
-        );
-    }
+    check_same_contact_events(runs, reference);
     let ev_ref = reference.rec.contact_events();
     let slide = ev_ref
         .iter()
@@ -1454,24 +1395,7 @@ fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
             let allowed = if !located {
                 1e-12
             } else {
-                let before: Vec<&Rec> = reference
-                    .rec
-                    .recs
-                    .iter()
-                    .filter(|x| x.t() < r.0.min(e.0))
-                    .collect();
-                let (a, b) = (before[before.len() - 2], before[before.len() - 1]);
-                let other = run
-                    .rec
-                    .recs
-                    .iter()
-                    .find(|x| (x.t() - b.t()).abs() < 1e-12)
-                    .expect("common instant");
-                let g_ref = guard(&run.model, b, e.1, e.4).expect("guard");
-                let g_run = guard(&run.model, other, e.1, e.4).expect("guard");
-                let slope =
-                    (g_ref - guard(&run.model, a, e.1, e.4).expect("guard")) / (b.t() - a.t());
-                4.0 * (g_ref - g_run).abs() / slope.abs() + 2e-10
+                located_spread(reference, run, e, r)
             };
             println!(
                 "  finger {} {} → {} ({}): {:.12} s vs {:.12} s: spread {dt:.1e} s, allowed {allowed:.1e} s",
@@ -1491,6 +1415,61 @@ fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
                 <= run.max_step.max(reference.max_step)
         );
     }
+}
+
+/// Every run has the same contact events in the same order as the reference, and drops.
+fn check_same_contact_events(runs: &[WeakRun], reference: &WeakRun) {
+    let key = |run: &WeakRun| -> Vec<(usize, ContactMode, ContactMode, ModeReason)> {
+        run.rec
+            .contact_events()
+            .iter()
+            .map(|e| (e.1, e.2, e.3, e.4))
+            .collect()
+    };
+    for run in runs {
+        println!(
+            "max step {} s, rtol {:e}: {:?} at {:.6} s, {} steps",
+            run.max_step,
+            run.relative_tolerance,
+            run.report.termination,
+            run.report.end_time,
+            run.report.stats.steps
+        );
+        assert_eq!(run.report.termination, Termination::Dropped);
+        assert_eq!(
+            key(run),
+            key(reference),
+            "the same contact events in the same order"
+        );
+    }
+}
+
+/// A contact event as the recorder lists it: (time, finger, from, to, reason).
+type ContactEvent = (f64, usize, ContactMode, ContactMode, ModeReason);
+
+/// The spread of a located event's time that the tolerances allow: the difference of the two
+/// runs' guard values at the last instant both recorded before the event (the trajectory error
+/// at these tolerances, as the guard sees it), divided by the guard's slope there, with a factor
+/// 4 for the error's growth over the last millisecond, plus the event bracket (1e-10 s) of each
+/// run.
+fn located_spread(reference: &WeakRun, run: &WeakRun, e: &ContactEvent, r: &ContactEvent) -> f64 {
+    let before: Vec<&Rec> = reference
+        .rec
+        .recs
+        .iter()
+        .filter(|x| x.t() < r.0.min(e.0))
+        .collect();
+    let (a, b) = (before[before.len() - 2], before[before.len() - 1]);
+    let other = run
+        .rec
+        .recs
+        .iter()
+        .find(|x| (x.t() - b.t()).abs() < 1e-12)
+        .expect("common instant");
+    let g_ref = guard(&run.model, b, e.1, e.4).expect("guard");
+    let g_run = guard(&run.model, other, e.1, e.4).expect("guard");
+    let slope = (g_ref - guard(&run.model, a, e.1, e.4).expect("guard")) / (b.t() - a.t());
+    4.0 * (g_ref - g_run).abs() / slope.abs() + 2e-10
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,8 +1,11 @@
-//! The four-finger grasp shared by the allocation tests and the benchmarks: the paper's model,
+//! Fixtures shared by the tests and the benchmarks ([`observers`]: the shared recorder). The
+//! four-finger grasp of the allocation tests and the benchmarks: the paper's model,
 //! Table II's placements on the consistent pose, both hands holding the object as their
 //! strategies take hold (the giver with its grip and estimator, the receiver with its initial
 //! grip).
 #![allow(dead_code)] // each user takes what it needs
+
+pub mod observers;
 
 use handover::closed_loop::ClosedLoop;
 use handover::control::GraspController;

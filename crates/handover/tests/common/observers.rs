@@ -1,0 +1,95 @@
+//! Observers shared by the tests: a recorder that keeps, at every recorded instant, the state,
+//! the contact forces and frames, the accelerations, the energies and the Lyapunov function, and
+//! every event.
+
+use handover::analysis::lyapunov;
+use handover::dynamics::{self, ContactFrame};
+use handover::model::FINGERS;
+use handover::sim::{Event, EventKind, ModeReason, Observer, Sample};
+use handover::state::{ContactMode, Coordinates, State};
+
+/// What the tests keep of one recorded instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Rec {
+    pub state: State,
+    pub normal: [f64; FINGERS],
+    pub tangential: [f64; FINGERS],
+    pub contacts: [ContactFrame; FINGERS],
+    pub acceleration: Coordinates,
+    /// Kinetic plus gravitational potential energy of fingers and object [J].
+    pub energy: f64,
+    /// ∫u·q̇ dt [J].
+    pub work: f64,
+    /// ∫ friction power dt [J].
+    pub friction: f64,
+    /// ∫W dt [J].
+    pub damping: f64,
+    /// The Lyapunov function (24) [J].
+    pub lyapunov: f64,
+}
+
+impl Rec {
+    pub fn t(&self) -> f64 {
+        self.state.time
+    }
+}
+
+#[derive(Debug, Default)]
+pub struct Recorder {
+    pub recs: Vec<Rec>,
+    pub events: Vec<Event>,
+}
+
+impl Observer for Recorder {
+    fn sample(&mut self, s: &Sample) {
+        let e = s.evaluation;
+        let r = Rec {
+            state: *s.state,
+            normal: e.normal_force,
+            tangential: e.tangential_force,
+            contacts: e.contacts,
+            acceleration: e.acceleration,
+            energy: dynamics::kinetic_energy(s.model, s.state)
+                + dynamics::potential_energy(s.model, s.state),
+            work: s.actuator_work,
+            friction: s.friction_loss,
+            damping: s.damping_loss,
+            lyapunov: lyapunov(s.model, s.state, s.hands),
+        };
+        // A resumed run records its first instant again: keep the newer record.
+        match self.recs.last_mut() {
+            Some(last) if last.t() == r.t() => *last = r,
+            _ => self.recs.push(r),
+        }
+    }
+
+    fn event(&mut self, e: &Event) {
+        self.events.push(*e);
+    }
+}
+
+impl Recorder {
+    /// Contact events (finger, from, to, reason) with their times.
+    pub fn contact_events(&self) -> Vec<(f64, usize, ContactMode, ContactMode, ModeReason)> {
+        self.events
+            .iter()
+            .filter_map(|e| match e.kind {
+                EventKind::Contact {
+                    finger,
+                    from,
+                    to,
+                    reason,
+                } => Some((e.time, finger, from, to, reason)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    pub fn samples_between(&self, a: f64, b: f64) -> Vec<Rec> {
+        self.recs
+            .iter()
+            .filter(|r| r.t() > a && r.t() < b)
+            .copied()
+            .collect()
+    }
+}
