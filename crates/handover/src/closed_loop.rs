@@ -86,9 +86,11 @@ impl ClosedLoop {
         state: &State,
     ) -> Result<(), DynamicsError> {
         dynamics::state_kinematics_into(model, state, &mut self.evaluation);
-        let m = Hand::ALL.map(|h| state.hand_measurement(h));
-        for hand in Hand::ALL {
-            let h = hand.index();
+        let m = [
+            state.hand_measurement(Hand::Giver),
+            state.hand_measurement(Hand::Receiver),
+        ];
+        for (h, hand) in Hand::ALL.into_iter().enumerate() {
             let [a, b] = hand.fingers();
             let controller = &hands[h];
             if self.shares_kinematics[h].is_none() {
@@ -120,6 +122,7 @@ impl ClosedLoop {
     }
 
     /// ẏ at `state` from this evaluation: [ẋ, ẍ, Σ u_i·q̇_i, friction power, W].
+    #[inline]
     pub fn derivative(&self, state: &State) -> Vector {
         let mut dy = Vector::zeros();
         dy.fixed_rows_mut::<DOF>(0).copy_from(&state.velocity);
@@ -154,6 +157,7 @@ pub fn vector_field(
 }
 
 /// The integrated vector of `state` with the quadratures `quadrature`.
+#[inline]
 pub fn vector_of(state: &State, quadrature: &[f64; 3]) -> Vector {
     let mut y = Vector::zeros();
     y.fixed_rows_mut::<DOF>(0).copy_from(&state.position);
@@ -165,6 +169,7 @@ pub fn vector_of(state: &State, quadrature: &[f64; 3]) -> Vector {
 }
 
 /// `base` with time `t` and the coordinates and velocities of `y`.
+#[inline]
 pub fn state_at(base: &State, t: f64, y: &Vector) -> State {
     let mut s = *base;
     s.time = t;
@@ -174,6 +179,7 @@ pub fn state_at(base: &State, t: f64, y: &Vector) -> State {
 }
 
 /// The quadratures [∫u·q̇ dt, ∫friction power dt, ∫W dt] of `y` [J].
+#[inline]
 pub fn quadrature_of(y: &Vector) -> [f64; 3] {
     [y[WORK], y[FRICTION], y[DAMPING]]
 }

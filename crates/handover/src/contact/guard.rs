@@ -118,6 +118,17 @@ impl Guard {
         }
     }
 
+    /// Whether a contact guard can be active for a contact in `mode` (a cheap pre-test).
+    fn applies(self, mode: ContactMode, at: &GuardInputs) -> bool {
+        match self {
+            Guard::Tension(_) | Guard::OffFace(_) => mode.touching(),
+            Guard::Cone(_) => mode == ContactMode::Rolling && at.law.mu.is_finite(),
+            Guard::SlipStop(i) => matches!(mode, ContactMode::Sliding(_)) && at.slip_armed[i],
+            Guard::Clearance(i) => !mode.touching() && !at.state.locked[i],
+            Guard::Giver | Guard::Receiver => true,
+        }
+    }
+
     /// Its value at a state (+∞ when inactive).
     pub fn value(self, at: &GuardInputs) -> f64 {
         let (law, state, e) = (at.law, at.state, &at.closed_loop.evaluation);
@@ -178,9 +189,28 @@ pub struct GuardInputs<'a> {
 pub struct GuardValues(pub [f64; GUARDS]);
 
 impl GuardValues {
-    /// Every guard evaluated at a state.
+    /// Every guard evaluated at a state: the same values as [`Guard::value`] slot by slot, computed
+    /// contact by contact.
     pub fn at(inputs: &GuardInputs) -> Self {
-        GuardValues(std::array::from_fn(|k| Guard::from_slot(k).value(inputs)))
+        let mut g = [INACTIVE; GUARDS];
+        for i in 0..FINGERS {
+            let mode = inputs.state.modes[i];
+            let contact = [
+                Guard::Tension(i),
+                Guard::Cone(i),
+                Guard::SlipStop(i),
+                Guard::OffFace(i),
+                Guard::Clearance(i),
+            ];
+            for guard in contact {
+                if guard.applies(mode, inputs) {
+                    g[guard.slot()] = guard.value(inputs);
+                }
+            }
+        }
+        g[Guard::Giver.slot()] = Guard::Giver.value(inputs);
+        g[Guard::Receiver.slot()] = Guard::Receiver.value(inputs);
+        GuardValues(g)
     }
 
     /// The value of `guard`.
@@ -190,7 +220,7 @@ impl GuardValues {
 
     /// Whether some guard that fires from ≥ 0 here has fired by `later`.
     pub fn crossed_by(&self, later: &GuardValues) -> bool {
-        self.first_crossed(later).is_some()
+        (0..GUARDS).any(|k| self.0[k] >= 0.0 && later.0[k] < 0.0)
     }
 
     /// The first guard (in slot order) that was ≥ 0 here and is < 0 in `later`.

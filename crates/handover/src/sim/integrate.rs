@@ -20,8 +20,6 @@ const RESTART_STEP: f64 = 1e-4;
 pub(super) struct Accepted {
     /// The Dormand–Prince step (its dense output, error and last derivative).
     pub step: Step<N>,
-    /// The closed loop at the step's end (its last stage).
-    pub last: crate::closed_loop::ClosedLoop,
     /// The size tried [s].
     pub size: f64,
     /// Whether the step was clipped to end on the next time event.
@@ -55,23 +53,23 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
     Ok(())
 }
 
-pub(super) fn stepper(sim: &Simulation) -> Stepper {
+pub(super) fn stepper(sim: &Simulation) -> &Stepper {
     sim.data
         .stepper
+        .as_ref()
         .expect("a segment starts its stepper before its first step")
 }
 
 /// One step towards `bound`: the accepted step, or None when it failed the tolerance (the next
 /// try is smaller).
 pub(super) fn attempt(sim: &mut Simulation, bound: f64) -> Result<Option<Accepted>, SimError> {
-    let st = stepper(sim);
     let t = sim.data.state.time;
-    let mut size = st.step_size.min(sim.options.max_step);
+    let mut size = stepper(sim).step_size.min(sim.options.max_step);
     let lands = t + size >= bound - 1e-13;
     if lands {
         size = bound - t;
     }
-    let (step, last) = dopri5(sim, t, &st.y, &st.dy, size)?;
+    let step = dopri5(sim, size)?;
     if step.error > 1.0 {
         sim.data.stats.rejected += 1;
         let h = size * step_factor(step.error).min(0.9);
@@ -87,25 +85,25 @@ pub(super) fn attempt(sim: &mut Simulation, bound: f64) -> Result<Option<Accepte
     let t1 = if lands { bound } else { step.t1() };
     Ok(Some(Accepted {
         step,
-        last,
         size,
         lands,
         t1,
     }))
 }
 
-/// One Dormand–Prince step from (t, y) with derivative dy, and the closed-loop evaluation at its
-/// end (the last stage is evaluated there).
-fn dopri5(
-    sim: &mut Simulation,
-    t: f64,
-    y: &Vector,
-    dy: &Vector,
-    h: f64,
-) -> Result<(Step<N>, crate::closed_loop::ClosedLoop), SimError> {
+/// One Dormand–Prince step of size h from the current state (y and ẏ from the stepper); its last
+/// stage, evaluated at the step's end, stays in the workspace ([`last_stage`]).
+fn dopri5(sim: &mut Simulation, h: f64) -> Result<Step<N>, SimError> {
     let model = &sim.model;
     let hands = &sim.data.hands;
     let base = &sim.data.state;
+    let t = base.time;
+    let st = sim
+        .data
+        .stepper
+        .as_ref()
+        .expect("a segment starts its stepper before its first step");
+    let (y, dy) = (&st.y, &st.dy);
     let workspace = &mut sim.workspace.closed_loop;
     let mut evaluations = 0;
     let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
@@ -114,7 +112,13 @@ fn dopri5(
     };
     let step = dopri5_step(&mut f, t, y, dy, h, &sim.workspace.tolerance)?;
     sim.data.stats.evaluations += evaluations;
-    Ok((step, sim.workspace.closed_loop))
+    Ok(step)
+}
+
+/// The closed loop at the accepted step's end (its last stage), until the step is redone to end
+/// at a located event.
+pub(super) fn last_stage(sim: &Simulation) -> &crate::closed_loop::ClosedLoop {
+    &sim.workspace.closed_loop
 }
 
 /// Advances the state to the step's end, or to just past the located event (the step redone
@@ -126,10 +130,9 @@ pub(super) fn advance(
     obs: &mut dyn Observer,
 ) -> Result<(), SimError> {
     let t = sim.data.state.time;
-    let st = stepper(sim);
     let y1 = match end.event_time {
         Some(te) => {
-            let (short, _) = dopri5(sim, t, &st.y, &st.dy, te - t)?;
+            let short = dopri5(sim, te - t)?;
             publish::samples(sim, Some(&acc.step), te, obs)?;
             short.y1
         }
@@ -153,10 +156,13 @@ pub(super) fn restart(
     changed: bool,
     projection: &Projection,
 ) -> Result<(), SimError> {
-    let st = stepper(sim);
+    let (step_size, next_record) = {
+        let st = stepper(sim);
+        (st.step_size, st.next_record)
+    };
     // The vector field changed: restart the stepper small.
     let step_size = if changed {
-        st.step_size.min(RESTART_STEP)
+        step_size.min(RESTART_STEP)
     } else {
         acc.size * step_factor(acc.step.error)
     };
@@ -178,7 +184,7 @@ pub(super) fn restart(
         y,
         dy,
         guards,
-        next_record: st.next_record,
+        next_record,
     });
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! instant at which one did, by bisection on the dense output (to the event tolerance).
 
 use super::event::SimError;
-use super::integrate::{guards_at, Accepted};
+use super::integrate::{guards_at, last_stage, stepper, Accepted};
 use super::Simulation;
 use crate::closed_loop::{state_at, ClosedLoop, N};
 use crate::contact::GuardValues;
@@ -25,20 +25,13 @@ pub(super) struct StepEnd {
     pub end_state: State,
     /// The guards there.
     pub guards: GuardValues,
-    /// The closed loop there (the step's last stage).
-    pub closed_loop: ClosedLoop,
 }
 
 /// The guards at the step's end and the first event inside the step.
 pub(super) fn first_event(sim: &mut Simulation, acc: &Accepted) -> Result<StepEnd, SimError> {
     let end_state = acc.end_state(sim);
-    let s1 = acc.last;
-    let g1 = guards_at(sim, &end_state, &s1);
-    let g0 = sim
-        .data
-        .stepper
-        .expect("a segment starts its stepper before its first step")
-        .guards;
+    let g1 = guards_at(sim, &end_state, last_stage(sim));
+    let g0 = stepper(sim).guards;
     let crossing = g0.crossed_by(&g1);
     let mut event_time = None;
     if crossing {
@@ -54,7 +47,6 @@ pub(super) fn first_event(sim: &mut Simulation, acc: &Accepted) -> Result<StepEn
         at_time_event: event_time.is_none() && acc.lands,
         end_state,
         guards: g1,
-        closed_loop: s1,
     })
 }
 

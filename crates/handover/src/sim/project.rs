@@ -2,6 +2,7 @@
 //! rolling rows) when the step drifted off them by more than round-off.
 
 use super::event::SimError;
+use super::integrate::last_stage;
 use super::locate::StepEnd;
 use super::Simulation;
 use crate::dynamics::{self, Evaluation};
@@ -31,7 +32,11 @@ pub(super) fn onto_constraints(
     sim: &mut Simulation,
     end: &StepEnd,
 ) -> Result<Projection, SimError> {
-    let (position_drift, velocity_drift) = drift(&end.end_state, &end.closed_loop.evaluation);
+    // After a located event the state is projected anyway (and the step's end not visited).
+    let (position_drift, velocity_drift) = match end.event_time {
+        Some(_) => (0.0, 0.0),
+        None => drift(&end.end_state, &last_stage(sim).evaluation),
+    };
     let projected = end.event_time.is_some()
         || position_drift > POSITION_DRIFT
         || velocity_drift > VELOCITY_DRIFT;

@@ -136,11 +136,11 @@ pub(super) fn at_step_end(
     Ok(None)
 }
 
-/// At the end of a step not cut short: arms the slip-stop guard of sliding contacts that have
+/// At the end of a step not cut short (its last stage, in the workspace, is the step's end): arms the slip-stop guard of sliding contacts that have
 /// slipped measurably, keeps the deepest unmodelled overlap and the largest force angles.
 fn keep_books(sim: &mut Simulation, end: &StepEnd) {
     let law = sim.law();
-    let e = &end.closed_loop.evaluation;
+    let e = &sim.workspace.closed_loop.evaluation;
     let d = &mut sim.data;
     for i in 0..FINGERS {
         if let ContactMode::Sliding(dir) = d.state.modes[i] {

@@ -6,6 +6,7 @@
 #![allow(dead_code)] // each user takes what it needs
 
 pub mod observers;
+pub mod reference;
 
 use handover::closed_loop::ClosedLoop;
 use handover::control::GraspController;

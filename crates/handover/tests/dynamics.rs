@@ -1,169 +1,27 @@
-//! Physics-core tests: kinematics and contact rows against finite differences, the finger
-//! dynamics against an independent energy formulation, conservation and dissipation along
-//! integrated trajectories, the signs and values of the contact multipliers at analytic static
-//! equilibria, free fall, and the inverse kinematics of the initial placement.
+//! Tests of `dynamics`: kinematics and contact rows against finite differences, conservation and
+//! dissipation along integrated trajectories, the signs and values of the contact multipliers
+//! at analytic static equilibria, and free fall. (The finger dynamics are in `model.rs`, the
+//! initial placement in `placement.rs`.)
 //!
 //! Every reference value here is derived independently of the code under test: finite
 //! differences of position-level functions, a forward kinematics of the link centres of mass
 //! written in this file, or a closed-form static balance.
 #![allow(clippy::unwrap_used)]
 
-use handover::dynamics::{self, contact_frame, ContactFrame, DynamicsError, Row};
+use handover::dynamics::{self, DynamicsError};
 use handover::integrate::{dopri5_step, step_factor, Tolerance};
-use handover::model::{face_of, Elbow, Face, Finger, Model, DOF, FINGERS, JOINTS, OBJECT};
-use handover::placement::{
-    place_finger, placed_state, read_placement, table_ii_joints, Placement, DEFAULT_OBJECT_POSE,
-    TABLE_II_JOINTS_DEG, TABLE_II_OBJECT, TABLE_II_PLACEMENTS,
-};
+use handover::model::{Finger, Model, DOF, FINGERS, JOINTS, OBJECT};
+use handover::placement::{placed_state, Placement, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS};
 use handover::sim::{EventKind, Observer, Options, Sample, Simulation, Termination};
 use handover::state::{ContactMode, State};
-use nalgebra::{Matrix3, SVector, Vector2, Vector3, Vector6};
+use nalgebra::{SVector, Vector2, Vector3, Vector6};
 use proptest::prelude::*;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 mod common;
+use common::reference::*;
 
-// ---------------------------------------------------------------------------------------------
-// Helpers
-// ---------------------------------------------------------------------------------------------
-
-/// Central-difference step for angles [rad] and object positions [m] (both functions are smooth
-/// on the scale of 1 rad and 1 m, so truncation ~h² ≈ 1e-10 and round-off ~ε/h ≈ 1e-11).
-const H: f64 = 1e-5;
-
-fn dir(a: f64) -> Vector2<f64> {
-    Vector2::new(a.cos(), a.sin())
-}
-
-fn rot(theta: f64, v: Vector2<f64>) -> Vector2<f64> {
-    let (s, c) = theta.sin_cos();
-    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
-}
-
-/// ‖a − b‖ / max(‖b‖, floor).
-fn rel_err<const R: usize, const C: usize>(
-    a: &nalgebra::SMatrix<f64, R, C>,
-    b: &nalgebra::SMatrix<f64, R, C>,
-    floor: f64,
-) -> f64 {
-    (a - b).norm() / b.norm().max(floor)
-}
-
-/// |a − b| / max(|b|, floor).
-fn rel_err_scalar(a: f64, b: f64, floor: f64) -> f64 {
-    (a - b).abs() / b.abs().max(floor)
-}
-
-/// Difference of two angles wrapped into (−π, π].
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(TAU);
-    if d > PI {
-        d - TAU
-    } else {
-        d
-    }
-}
-
-/// A model with gravity switched off.
-fn weightless() -> Model {
-    let mut m = Model::paper();
-    m.gravity = 0.0;
-    m
-}
-
-/// The contact frame of finger `i` at x = [q_i, x_o, y_o, θ_o] with velocity ẋ.
-fn frame(model: &Model, i: usize, x: &Vector6<f64>, v: &Vector6<f64>) -> ContactFrame {
-    let q = x.fixed_rows::<3>(0).into_owned();
-    let qd = v.fixed_rows::<3>(0).into_owned();
-    let pose = x.fixed_rows::<3>(3).into_owned();
-    let twist = v.fixed_rows::<3>(3).into_owned();
-    let kin = model.fingers[i].kinematics(&q, &qd);
-    contact_frame(model, i, &kin, &qd, &pose, &twist)
-}
-
-fn row6(r: &Row) -> Vector6<f64> {
-    let mut v = Vector6::zeros();
-    v.fixed_rows_mut::<3>(0).copy_from(&r.finger);
-    v.fixed_rows_mut::<3>(3).copy_from(&r.object);
-    v
-}
-
-/// Central-difference gradient of a scalar function of x ∈ R⁶.
-fn gradient6(f: impl Fn(&Vector6<f64>) -> f64, x: &Vector6<f64>) -> Vector6<f64> {
-    Vector6::from_fn(|k, _| {
-        let mut xp = *x;
-        let mut xm = *x;
-        xp[k] += H;
-        xm[k] -= H;
-        (f(&xp) - f(&xm)) / (2.0 * H)
-    })
-}
-
-/// Central-difference gradient of a scalar function of q ∈ R³.
-fn gradient3(f: impl Fn(&Vector3<f64>) -> f64, q: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::from_fn(|k, _| {
-        let mut qp = *q;
-        let mut qm = *q;
-        qp[k] += H;
-        qm[k] -= H;
-        (f(&qp) - f(&qm)) / (2.0 * H)
-    })
-}
-
-/// Positions of the links' centres of mass, written here from the link geometry alone.
-fn link_coms(finger: &Finger, q: &Vector3<f64>) -> [Vector2<f64>; JOINTS] {
-    let mut joint = finger.base;
-    let mut angle = 0.0;
-    let mut out = [Vector2::zeros(); JOINTS];
-    for j in 0..JOINTS {
-        angle += q[j];
-        out[j] = joint + finger.links[j].com_offset * dir(angle);
-        joint += finger.links[j].length * dir(angle);
-    }
-    out
-}
-
-/// Kinetic energy Σ ½ m_j |v_cj|² + ½ I_j ω_j², with v_cj by central differences of the link
-/// centres of mass along q̇ and ω_j = q̇_1 + … + q̇_j.
-fn kinetic_energy_from_links(finger: &Finger, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
-    let plus = link_coms(finger, &(q + qd * H));
-    let minus = link_coms(finger, &(q - qd * H));
-    let mut e = 0.0;
-    let mut omega = 0.0;
-    for j in 0..JOINTS {
-        let v = (plus[j] - minus[j]) / (2.0 * H);
-        omega += qd[j];
-        e += 0.5 * finger.links[j].mass * v.norm_squared()
-            + 0.5 * finger.links[j].inertia * omega * omega;
-    }
-    e
-}
-
-/// Potential energy Σ m_j g y_cj from the independent link kinematics.
-fn potential_from_links(finger: &Finger, q: &Vector3<f64>, gravity: f64) -> f64 {
-    link_coms(finger, q)
-        .iter()
-        .zip(finger.links.iter())
-        .map(|(c, l)| l.mass * gravity * c.y)
-        .sum()
-}
-
-/// Inward normal of finger `i`'s face at object angle θ, from the geometry (docs/model.md, "Object and contact rows").
-fn inward_normal(i: usize, theta: f64) -> Vector2<f64> {
-    match face_of(i) {
-        Face::Left => rot(theta, Vector2::new(1.0, 0.0)),
-        Face::Right => rot(theta, Vector2::new(-1.0, 0.0)),
-    }
-}
-
-fn pose_vector(p: [f64; 3]) -> Vector3<f64> {
-    Vector3::new(p[0], p[1], p[2])
-}
-
-/// Fingers parked (locked) out of the way when they are not placed.
-fn parked() -> [Vector3<f64>; FINGERS] {
-    table_ii_joints()
-}
+// Helpers: tests/common/reference.rs (finite differences, link kinematics, strategies).
 
 /// A rolling grasp by the fingers `which` (the others locked) at the Table II placements.
 fn grasp(model: &Model, which: &[usize]) -> State {
@@ -327,27 +185,9 @@ fn consistent_velocity(
     }
 }
 
-fn small_config(cases: u32) -> ProptestConfig {
-    // No regression file: an integration test has no lib.rs beside it for proptest to find;
-    // a failure prints its minimal input instead.
-    ProptestConfig {
-        cases,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // 1. Kinematics and contact rows against finite differences
 // ---------------------------------------------------------------------------------------------
-
-fn joint_angles() -> impl Strategy<Value = Vector3<f64>> {
-    prop::array::uniform3(-PI..PI).prop_map(Vector3::from)
-}
-
-fn joint_rates() -> impl Strategy<Value = Vector3<f64>> {
-    prop::array::uniform3(-3.0..3.0f64).prop_map(Vector3::from)
-}
 
 fn object_pose() -> impl Strategy<Value = Vector3<f64>> {
     (-0.03..0.06f64, 0.0..0.14f64, -PI..PI).prop_map(|(x, y, t)| Vector3::new(x, y, t))
@@ -355,13 +195,6 @@ fn object_pose() -> impl Strategy<Value = Vector3<f64>> {
 
 fn object_twist() -> impl Strategy<Value = Vector3<f64>> {
     (-0.3..0.3f64, -0.3..0.3f64, -3.0..3.0f64).prop_map(|(x, y, t)| Vector3::new(x, y, t))
-}
-
-fn stack(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector6<f64> {
-    let mut v = Vector6::zeros();
-    v.fixed_rows_mut::<3>(0).copy_from(a);
-    v.fixed_rows_mut::<3>(3).copy_from(b);
-    v
 }
 
 proptest! {
@@ -510,120 +343,6 @@ proptest! {
         let roll_acc = (p2.rolling_coordinate - 2.0 * g0.rolling_coordinate
             + m2.rolling_coordinate) / (h2 * h2) * speed * speed;
         prop_assert!(rel_err_scalar(c.tangent_bias, roll_acc, floor) <= 1e-4);
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// 2. Finger dynamics
-// ---------------------------------------------------------------------------------------------
-
-proptest! {
-    #![proptest_config(small_config(512))]
-
-    /// M(q) is symmetric positive definite, equals the Hessian of the kinetic energy computed
-    /// from the links' centre-of-mass velocities, and `dynamics` agrees with `mass_matrix`.
-    #[test]
-    fn finger_mass_matrix_is_the_kinetic_energy_metric_of_its_links(
-        i in 0..FINGERS,
-        q in joint_angles(),
-        qd in joint_rates(),
-    ) {
-        let model = Model::paper();
-        let finger = &model.fingers[i];
-        let m = finger.mass_matrix(&q);
-        prop_assert!((m - m.transpose()).norm() <= 1e-15 * m.norm());
-        let eig = m.symmetric_eigenvalues();
-        prop_assert!(eig.min() > 0.0, "eigenvalues {eig}");
-        prop_assert!(m.cholesky().is_some());
-
-        // Polarisation: M_kk = 2T(e_k), M_kl = T(e_k + e_l) − T(e_k) − T(e_l).
-        let t = |w: Vector3<f64>| kinetic_energy_from_links(finger, &q, &w);
-        let e = |k: usize| Vector3::from_fn(|r, _| if r == k { 1.0 } else { 0.0 });
-        let m_links = Matrix3::from_fn(|k, l| {
-            if k == l {
-                2.0 * t(e(k))
-            } else {
-                t(e(k) + e(l)) - t(e(k)) - t(e(l))
-            }
-        });
-        let err = rel_err(&m_links, &m, 0.0);
-        prop_assert!(err <= 1e-6, "M vs link kinetic energy: {err}");
-        let ke = finger.kinetic_energy(&q, &qd);
-        prop_assert!(rel_err_scalar(ke, t(qd), 0.0) <= 1e-6);
-
-        let d = finger.dynamics(&q, &qd, model.gravity);
-        prop_assert!(rel_err(&d.mass, &m, 0.0) <= 1e-14);
-    }
-
-    /// Ṁ − 2C is skew-symmetric, C(q, q̇) q̇ is the Christoffel form of M, and equals the
-    /// Coriolis vector of `dynamics`.
-    #[test]
-    fn finger_coriolis_matrix_makes_mdot_minus_2c_skew_symmetric(
-        i in 0..FINGERS,
-        q in joint_angles(),
-        qd in joint_rates(),
-        w in prop::array::uniform3(-1.0..1.0f64).prop_map(Vector3::from),
-    ) {
-        let model = Model::paper();
-        let finger = &model.fingers[i];
-        // Ṁ along q̇ by the fourth-order central stencil: Ṁ is small next to M (‖Ṁ‖ ~ ‖M‖|q̇|),
-        // so the second-order stencil's round-off ε‖M‖/h would be ~1e-9 of it.
-        let hm = 1e-3;
-        let m_at = |s: f64| finger.mass_matrix(&(q + qd * s));
-        let m_dot = (8.0 * (m_at(hm) - m_at(-hm)) - (m_at(2.0 * hm) - m_at(-2.0 * hm))) / (12.0 * hm);
-        let c = finger.coriolis_matrix(&q, &qd);
-        let n = m_dot - 2.0 * c;
-        let scale = (m_dot.norm() + 2.0 * c.norm()).max(1e-30);
-        let quad = w.dot(&(n * w)) / (scale * w.norm_squared().max(1e-30));
-        prop_assert!(quad.abs() <= 1e-9, "wᵀ(Ṁ − 2C)w / scale = {quad}");
-        prop_assert!((n + n.transpose()).norm() <= 1e-9 * scale);
-
-        // C q̇ from the Christoffel symbols of M: c_k = Σ (∂M_kj/∂q_l − ½ ∂M_lj/∂q_k) q̇_l q̇_j.
-        let dm: [Matrix3<f64>; 3] = std::array::from_fn(|l| {
-            let mut qp = q;
-            let mut qm = q;
-            qp[l] += H;
-            qm[l] -= H;
-            (finger.mass_matrix(&qp) - finger.mass_matrix(&qm)) / (2.0 * H)
-        });
-        let christoffel = Vector3::from_fn(|k, _| {
-            let mut s = 0.0;
-            for l in 0..3 {
-                for j in 0..3 {
-                    s += (dm[l][(k, j)] - 0.5 * dm[k][(l, j)]) * qd[l] * qd[j];
-                }
-            }
-            s
-        });
-        let cv = finger.dynamics(&q, &qd, model.gravity).coriolis;
-        let floor = 1e-2 * finger.mass_matrix(&q).norm() * qd.norm_squared();
-        let e = rel_err(&cv, &christoffel, floor);
-        prop_assert!(e <= 1e-6, "C q̇ vs Christoffel: {e}");
-        let e = rel_err(&(c * qd), &cv, floor);
-        prop_assert!(e <= 1e-12, "C(q, q̇) q̇ vs dynamics().coriolis: {e}");
-    }
-
-    /// g(q) is the gradient of the potential energy, which is Σ m_j g y_cj of the links.
-    #[test]
-    fn finger_gravity_torques_are_the_gradient_of_potential_energy(
-        i in 0..FINGERS,
-        q in joint_angles(),
-        gravity in 0.5..20.0f64,
-    ) {
-        let model = Model::paper();
-        let finger = &model.fingers[i];
-        let p = finger.potential_energy(&q, gravity);
-        let p_links = potential_from_links(finger, &q, gravity);
-        prop_assert!(rel_err_scalar(p, p_links, 1e-6) <= 1e-12, "{p} vs {p_links}");
-        let grad = gradient3(|q| potential_from_links(finger, q, gravity), &q);
-        let g = finger.gravity_torques(&q, gravity);
-        let floor = 1e-2 * gravity * 0.09 * 0.09;
-        let e = rel_err(&g, &grad, floor);
-        prop_assert!(e <= 1e-6, "g(q) vs ∇P: {e}");
-        let grad_code = gradient3(|q| finger.potential_energy(q, gravity), &q);
-        prop_assert!(rel_err(&g, &grad_code, floor) <= 1e-6);
-        let d = finger.dynamics(&q, &Vector3::zeros(), gravity);
-        prop_assert!(rel_err(&d.gravity, &g, floor) <= 1e-14);
     }
 }
 
@@ -1058,210 +777,5 @@ fn object_falls_freely_when_all_contacts_open() {
     // The fingers, gravity-compensated and at rest, stayed where they were.
     for i in 0..2 {
         assert!((s.joint_angles(i) - spread_giver()[i]).amax() <= 1e-12);
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// 7. Inverse kinematics and the Table II placement
-// ---------------------------------------------------------------------------------------------
-
-proptest! {
-    #![proptest_config(small_config(512))]
-
-    /// A placement built from a random configuration (the object put where that fingertip
-    /// touches its face) is reachable; placing it and reading it back gives zero gap and the
-    /// same contact height, orientation and elbow, and the original joint angles.
-    #[test]
-    fn placing_a_finger_and_reading_it_back_round_trips(
-        i in 0..FINGERS,
-        q1 in -PI..PI,
-        q2_magnitude in 0.05..3.0f64,
-        positive_elbow in any::<bool>(),
-        q3 in -PI..PI,
-        theta in -PI..PI,
-        height in -0.018..0.018f64,
-    ) {
-        let model = Model::paper();
-        let q = Vector3::new(q1, if positive_elbow { q2_magnitude } else { -q2_magnitude }, q3);
-        let tip = model.fingers[i].tip_position(&q);
-        let side = match face_of(i) {
-            Face::Left => -1.0,
-            Face::Right => 1.0,
-        };
-        let offset = side * (0.5 * model.object.width + model.fingers[i].tip_radius);
-        let p_o = tip - rot(theta, Vector2::new(offset, height));
-        let pose = Vector3::new(p_o.x, p_o.y, theta);
-        let placement = Placement {
-            contact_height: height,
-            orientation: Finger::orientation(&q),
-            elbow: if positive_elbow { Elbow::Positive } else { Elbow::Negative },
-        };
-        let placed = place_finger(&model, i, &pose, &placement).unwrap();
-        for k in 0..3 {
-            prop_assert!(angle_diff(placed[k], q[k]).abs() <= 1e-9, "q {placed} vs {q}");
-        }
-        let (read, gap) = read_placement(&model, i, &placed, &pose);
-        prop_assert!(gap.abs() <= 1e-12, "gap {gap:e}");
-        prop_assert!((read.contact_height - height).abs() <= 1e-12);
-        prop_assert!(angle_diff(read.orientation, placement.orientation).abs() <= 1e-12);
-        prop_assert_eq!(read.elbow, placement.elbow);
-        // The contact frame agrees: zero gap, contact point at the requested height.
-        let x = stack(&placed, &pose);
-        let c = frame(&model, i, &x, &Vector6::zeros());
-        prop_assert!(c.gap.abs() <= 1e-12);
-        prop_assert!((c.point_in_object.y - height).abs() <= 1e-12);
-        prop_assert!((c.point_in_object.x - model.object.width * side * 0.5).abs() <= 1e-12);
-    }
-}
-
-#[test]
-fn table_ii_placements_reproduce_the_table_ii_joint_angles() {
-    let model = Model::paper();
-    let pose = pose_vector(DEFAULT_OBJECT_POSE);
-    let mut worst: f64 = 0.0;
-    for i in 0..FINGERS {
-        let q = place_finger(&model, i, &pose, &TABLE_II_PLACEMENTS[i]).unwrap();
-        for k in 0..3 {
-            let d = angle_diff(q[k], TABLE_II_JOINTS_DEG[i][k].to_radians()).to_degrees();
-            worst = worst.max(d.abs());
-        }
-    }
-    eprintln!("Table II joint angles reproduced within {worst:e} degrees");
-    assert!(worst <= 3e-4, "{worst} degrees");
-}
-
-#[test]
-fn table_ii_printed_object_pose_leaves_the_tips_about_29_micrometres_off_the_faces() {
-    let model = Model::paper();
-    let q = table_ii_joints();
-    let printed = pose_vector(TABLE_II_OBJECT);
-    let corrected = pose_vector(DEFAULT_OBJECT_POSE);
-    let mut printed_gaps = [0.0; FINGERS];
-    let mut corrected_gaps = [0.0; FINGERS];
-    for i in 0..FINGERS {
-        let (_, gap) = read_placement(&model, i, &q[i], &printed);
-        // The same gap from the contact frame.
-        let c = frame(&model, i, &stack(&q[i], &printed), &Vector6::zeros());
-        assert!((c.gap - gap).abs() <= 1e-15);
-        printed_gaps[i] = gap;
-        corrected_gaps[i] = read_placement(&model, i, &q[i], &corrected).1;
-    }
-    eprintln!(
-        "gaps at the printed pose {printed_gaps:?} m, at the corrected pose {corrected_gaps:?} m"
-    );
-    for i in 0..FINGERS {
-        assert!(
-            (25e-6..=35e-6).contains(&printed_gaps[i].abs()),
-            "finger {}: gap {:e} m",
-            i + 1,
-            printed_gaps[i]
-        );
-        assert!(
-            corrected_gaps[i].abs() <= 0.2e-6,
-            "finger {}: {:e} m",
-            i + 1,
-            corrected_gaps[i]
-        );
-    }
-    // θ_o is in radians: read as degrees the tips would be millimetres off their faces.
-    let degrees = Vector3::new(printed.x, printed.y, printed.z.to_radians());
-    let worst = (0..FINGERS)
-        .map(|i| read_placement(&model, i, &q[i], &degrees).1.abs())
-        .fold(0.0, f64::max);
-    let printed_worst = printed_gaps.iter().fold(0.0f64, |a, g| a.max(g.abs()));
-    assert!(worst > 10.0 * printed_worst, "{worst} m");
-}
-
-#[test]
-fn unreachable_placements_are_errors_not_panics() {
-    let model = Model::paper();
-    let pose = pose_vector(DEFAULT_OBJECT_POSE);
-    // Far beyond the finger's reach.
-    for i in 0..FINGERS {
-        let p = Placement {
-            contact_height: if i < 2 { 0.5 } else { -0.5 },
-            ..TABLE_II_PLACEMENTS[i]
-        };
-        let err = place_finger(&model, i, &pose, &p).unwrap_err();
-        assert_eq!(err.finger, i + 1);
-        assert!(err.source.distance > err.source.max);
-    }
-    // Wrist on the base: closer than |L_1 − L_2|.
-    let finger = &model.fingers[0];
-    let phi = 0.3;
-    let tip = finger.base + dir(phi) * finger.links[2].length;
-    let err = finger
-        .inverse_kinematics(tip, phi, Elbow::Positive)
-        .unwrap_err();
-    assert!(err.distance < err.min);
-    // Nonsense input.
-    assert!(finger
-        .inverse_kinematics(Vector2::new(f64::NAN, 0.0), 0.0, Elbow::Negative)
-        .is_err());
-    // placed_state forwards the error.
-    let mut bad = TABLE_II_PLACEMENTS.map(Some);
-    bad[3] = Some(Placement {
-        contact_height: -1.0,
-        ..TABLE_II_PLACEMENTS[3]
-    });
-    let err = placed_state(&model, &pose, &bad, &parked()).unwrap_err();
-    assert_eq!(err.finger, 4);
-}
-
-#[test]
-fn explicit_table_ii_joint_angles_are_accepted_on_the_consistent_pose_and_refused_on_the_printed_one(
-) {
-    use handover::scenario::Scenario;
-    let q = table_ii_joints();
-    let angles = [0, 1].map(|k| [q[k][0], q[k][1], q[k][2]]);
-    let mut sc = Scenario::default();
-    sc.giver.joint_angles = Some(angles);
-    let sim = sc
-        .build()
-        .expect("Table II's angles fit the consistent pose");
-    let (_, _, contacts) = dynamics::kinematics_stage(
-        &sim.model,
-        &sim.data.state.position,
-        &sim.data.state.velocity,
-    );
-    for k in 0..2 {
-        // Projected onto the faces by at most the 0.17 µm they were off.
-        assert!(contacts[k].gap.abs() < 1e-14, "gap {}", contacts[k].gap);
-        let moved = (sim.data.state.joint_angles(k) - q[k]).amax();
-        assert!(moved < 1e-5, "finger {} moved {moved} rad", k + 1);
-    }
-    sc.object.pose = TABLE_II_OBJECT;
-    let err = sc.build().expect_err("29 µm off at the printed pose");
-    assert_eq!(err[0].key, "giver.joint_angles[0]");
-    assert!(err[0].expected.contains("2.9"), "{}", err[0].expected);
-}
-
-#[test]
-fn explicit_receiver_joint_angles_are_checked_against_the_object_where_it_is_at_t0() {
-    use handover::scenario::Scenario;
-    use handover::sim::{NoObserver, SimError};
-    // Table II's receiver angles fit the object's initial pose, but the giver alone lets the
-    // object sag about a millimetre before t_0: the placement is refused then, with the reason.
-    let q = table_ii_joints();
-    let mut sc = Scenario::default();
-    sc.receiver.joint_angles = Some([2, 3].map(|i| [q[i][0], q[i][1], q[i][2]]));
-    let mut sim = sc.build().expect("valid scenario");
-    sim.options.record_interval = None;
-    let report = sim.run(&mut NoObserver);
-    match report.termination {
-        Termination::Failed(
-            ref e @ SimError::Placement {
-                time,
-                finger,
-                explicit,
-                ..
-            },
-        ) => {
-            assert_eq!(time, sc.timeline.receiver_contact);
-            assert_eq!((finger, explicit), (2, true));
-            let message = sc.explain(e);
-            assert!(message.contains("receiver.joint_angles[0]"), "{message}");
-        }
-        other => panic!("expected a placement failure, got {other:?}"),
     }
 }
