@@ -20,14 +20,13 @@ use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
 use handover::dynamics::{self, Evaluation};
 use handover::integrate::dopri5_step;
 use handover::model::{Hand, FINGERS, OBJECT};
-use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Simulation, Vector};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::grasp;
+use common::{fig1, grasp, one_hand};
 
 fn bench_grasp(c: &mut Criterion) {
     let g = grasp(false);
@@ -165,23 +164,6 @@ fn bench_parts(c: &mut Criterion) {
         })
     });
     group.finish();
-}
-
-fn fig1() -> Simulation {
-    let mut sim = Scenario::default()
-        .build()
-        .expect("the default scenario builds");
-    sim.options.record_interval = None;
-    sim
-}
-
-fn one_hand() -> Simulation {
-    let mut sc = Scenario::default();
-    sc.receiver.behaviour = BehaviourSpec::None;
-    sc.timeline.end = 3.0;
-    let mut sim = sc.build().expect("the one-hand scenario builds");
-    sim.options.record_interval = None;
-    sim
 }
 
 /// Runs `sim` once and prints its integration counters (to read off the time per evaluation).

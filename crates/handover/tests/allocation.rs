@@ -17,11 +17,10 @@ use handover::control::HandMode;
 use handover::dynamics::{self, Evaluation};
 use handover::integrate::{dopri5_step, Tolerance};
 use handover::model::{Hand, DOF};
-use handover::scenario::{BehaviourSpec, Scenario};
 use handover::sim::{NoObserver, Report, Simulation, Termination, Vector};
 
 mod common;
-use common::grasp;
+use common::{fig1, grasp, one_hand};
 
 fn report(what: &str, info: &AllocationInfo) {
     println!(
@@ -128,26 +127,6 @@ fn controller_update_does_not_allocate_in_any_mode() {
             .all(|t| t.iter().all(|v| v.is_finite())));
         assert_eq!(info.count_total, 0, "{name}");
     }
-}
-
-fn without_records(mut sim: Simulation) -> Simulation {
-    sim.options.record_interval = None;
-    sim
-}
-
-fn one_hand() -> Simulation {
-    let mut sc = Scenario::default();
-    sc.receiver.behaviour = BehaviourSpec::None;
-    sc.timeline.end = 3.0;
-    without_records(sc.build().expect("the one-hand scenario builds"))
-}
-
-fn fig1() -> Simulation {
-    without_records(
-        Scenario::default()
-            .build()
-            .expect("the default scenario builds"),
-    )
 }
 
 /// Runs `sim` to `from` (unmeasured), then from `from` to `to` measured; the interval must hold

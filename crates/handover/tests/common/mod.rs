@@ -102,3 +102,22 @@ pub fn holding_giver() -> handover::strategy::Giver {
         release_grip: 0.0,
     })
 }
+
+/// The paper's Fig. 1 run, recording nothing.
+pub fn fig1() -> handover::sim::Simulation {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
+
+/// The giver alone for 3 s, recording nothing.
+pub fn one_hand() -> handover::sim::Simulation {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = handover::scenario::BehaviourSpec::None;
+    sc.timeline.end = 3.0;
+    let mut sim = sc.build().expect("the one-hand scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
