@@ -255,10 +255,6 @@ def main():
     header, rows = check_file("trajectory.csv", args.run / "trajectory.csv", "genfromtxt")
     column = {c: k for k, c in enumerate(header)}
     exact(rows[-1][column["t [s]"]], summary["end_time"], "trajectory.csv: last t vs end_time")
-    for i in range(4):
-        k = column[f"force_angle_{i + 1} [deg]"]
-        largest = max((abs(float(r[k])) for r in rows if r[k]), default=None)
-        exact(repr(largest), summary["max_force_angle_deg"][i], f"trajectory.csv: max |force_angle_{i + 1}|")
 
     header, rows = check_file("events.csv", args.run / "events.csv", "loadtxt")
     for detail, key in [

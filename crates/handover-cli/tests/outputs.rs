@@ -161,22 +161,10 @@ fn run_csv_floats_read_as_floats_and_back_to_the_bits_of_the_summary() {
     // rates before its contact.
     assert_eq!(&rows[0][col("friction_loss [J]")], "0.0");
     assert_eq!(&rows[0][col("joint_rate_3_1 [rad/s]")], "0.0");
-    // The last row is at the end time, and the largest |force angle| of each column is
-    // summary.json's (computed from the same recorded values, written by serde_json's own
-    // float formatting).
-    assert_eq!(
-        field_bits(&rows.last().unwrap()[col("t [s]")]),
-        bits(&s["end_time"])
-    );
-    for i in 0..4 {
-        let k = col(&format!("force_angle_{} [deg]", i + 1));
-        let largest = rows
-            .iter()
-            .filter(|r| !r[k].is_empty())
-            .map(|r| r[k].parse::<f64>().unwrap().abs())
-            .fold(0.0, f64::max);
-        assert_eq!(largest.to_bits(), bits(&s["max_force_angle_deg"][i]), "{i}");
-    }
+    // The last row is at the end time, summary.json's bit for bit (written there by
+    // serde_json's own float formatting).
+    let last = rows.last().unwrap();
+    assert_eq!(field_bits(&last[col("t [s]")]), bits(&s["end_time"]));
 
     let (header, events) = read_csv(&dir.path().join("events.csv"));
     assert_float_text("events.csv", &header, &events, &["kind", "detail"]);

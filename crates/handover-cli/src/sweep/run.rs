@@ -7,7 +7,7 @@ use super::summary::finish;
 use crate::error::CliError;
 use crate::load::load;
 use anyhow::Context;
-use handover::analysis::{outcome, Outcome};
+use handover::analysis::{Outcome, RunMetrics};
 use handover::sim::{NoObserver, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -60,41 +60,26 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
         sim.options.record_interval = None;
         let report = sim.run(&mut NoObserver);
         let error = match &report.termination {
-            Termination::Failed(e) => e.to_string(),
+            Termination::Failed(e) => loaded.scenario.explain(e),
             _ => String::new(),
         };
-        let name = outcome(&sim, &report).map_or("error", Outcome::name);
-        // Empty for a finger that never touched (its largest angle stayed exactly zero).
-        let angles = |i: usize| {
-            let a = report.stats.max_force_angle[i];
-            (a > 0.0).then(|| a.to_degrees())
-        };
-        let settle = match report.last_motion {
-            None => Some(0.0),
-            Some(t) if t < report.end_time => Some(t),
-            _ => None,
-        };
-        let estimate = |h: usize| {
-            sim.hands[h].mass_estimate(&[
-                sim.state.joint_angles(2 * h),
-                sim.state.joint_angles(2 * h + 1),
-            ])
-        };
+        let m = RunMetrics::of(&sim, &report);
+        let angles = m.max_force_angle_deg();
         Ok(vec![
-            name.to_string(),
+            m.outcome.map_or("error", Outcome::name).to_string(),
             error,
-            cell(sim.giver.release_time),
-            cell(sim.receiver.and_then(|r| r.strategy.cue_time)),
-            cell(settle),
-            cell(estimate(0)),
-            cell(estimate(1)),
-            cell(angles(0)),
-            cell(angles(1)),
-            cell(angles(2)),
-            cell(angles(3)),
-            cell(Some(report.stats.max_constraint_violation)),
-            report.stats.steps.to_string(),
-            cell(Some(report.end_time)),
+            cell(m.giver_release_time),
+            cell(m.receiver_cue_time),
+            cell(m.settle_time),
+            cell(m.giver_mass_estimate),
+            cell(m.receiver_mass_estimate),
+            cell(angles[0]),
+            cell(angles[1]),
+            cell(angles[2]),
+            cell(angles[3]),
+            cell(Some(m.max_constraint_violation)),
+            m.steps.to_string(),
+            cell(Some(m.end_time)),
         ])
     })();
     match result {

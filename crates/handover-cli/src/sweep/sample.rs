@@ -5,6 +5,7 @@ use super::run::RESULT_COLUMNS;
 use super::spec::{bad, Mode, Range, SweepSpec, Vary};
 use crate::error::CliError;
 use crate::load::{load, Origin, Schema, Source};
+use handover::strategy::SplitMix64;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
@@ -76,30 +77,17 @@ pub struct Sweep {
     axes: Vec<Axis>,
 }
 
-/// SplitMix64 step: a uniform number in [0, 1).
-fn uniform01(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
-}
-
 impl Vary {
     /// One random draw of this key.
-    fn draw(&self, state: &mut u64) -> toml::Value {
+    fn draw(&self, rng: &mut SplitMix64) -> toml::Value {
         if let Some([lo, hi]) = self.uniform {
-            return toml::Value::Float(lo + (hi - lo) * uniform01(state));
+            return toml::Value::Float(lo + (hi - lo) * rng.uniform());
         }
         if let Some([mean, sd]) = self.normal {
-            let u1 = uniform01(state).max(1e-300);
-            let u2 = uniform01(state);
-            let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-            return toml::Value::Float(mean + sd * z);
+            return toml::Value::Float(mean + sd * rng.normal());
         }
         let values = self.values.as_deref().unwrap_or(&[]);
-        let k = ((uniform01(state) * values.len() as f64) as usize).min(values.len() - 1);
+        let k = ((rng.uniform() * values.len() as f64) as usize).min(values.len() - 1);
         values[k].clone()
     }
 }
@@ -302,14 +290,15 @@ impl Sweep {
                 .iter()
                 .enumerate()
                 .map(|(j, v)| {
-                    let mut state = self
-                        .spec
-                        .seed
-                        .wrapping_mul(0x2545_F491_4F6C_DD1D)
-                        .wrapping_add((index as u64) << 16)
-                        .wrapping_add(j as u64);
-                    uniform01(&mut state);
-                    v.draw(&mut state)
+                    let mut rng = SplitMix64::new(
+                        self.spec
+                            .seed
+                            .wrapping_mul(0x2545_F491_4F6C_DD1D)
+                            .wrapping_add((index as u64) << 16)
+                            .wrapping_add(j as u64),
+                    );
+                    rng.uniform();
+                    v.draw(&mut rng)
                 })
                 .collect(),
         }

@@ -1,11 +1,16 @@
-//! The four-finger grasp shared by the allocation tests and the benchmarks: the paper's model,
+//! Fixtures shared by the tests and the benchmarks ([`observers`]: the shared recorder). The
+//! four-finger grasp of the allocation tests and the benchmarks: the paper's model,
 //! Table II's placements on the consistent pose, both hands holding the object as their
 //! strategies take hold (the giver with its grip and estimator, the receiver with its initial
 //! grip).
 #![allow(dead_code)] // each user takes what it needs
 
+pub mod observers;
+pub mod reference;
+
+use handover::closed_loop::ClosedLoop;
 use handover::control::GraspController;
-use handover::model::{Model, DOF, FINGERS};
+use handover::model::{Hand, Model, DOF, FINGERS};
 use handover::placement::{
     placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
 };
@@ -41,12 +46,17 @@ pub fn grasp(moving: bool) -> Grasp {
         handover::dynamics::project_velocity(&model, &mut state)
             .expect("the grasp's rows are independent");
     }
-    let mut hands = sim.hands;
-    sim.giver.start(&mut hands[0], &state.hand_measurement(0));
-    let mut receiver = sim.receiver.expect("the default scenario has a receiver");
+    let mut hands = sim.data.hands;
+    sim.data
+        .giver
+        .start(&mut hands[0], &state.hand_measurement(Hand::Giver));
+    let mut receiver = sim
+        .data
+        .receiver
+        .expect("the default scenario has a receiver");
     receiver
         .strategy
-        .touch(&mut hands[1], &state.hand_measurement(1));
+        .touch(&mut hands[1], &state.hand_measurement(Hand::Receiver));
     Grasp {
         model,
         state,
@@ -54,18 +64,13 @@ pub fn grasp(moving: bool) -> Grasp {
     }
 }
 
-/// Both controllers' torques at `state`, by finger.
-pub fn torques(hands: &[GraspController; 2], state: &State) -> [Vector3<f64>; FINGERS] {
-    let u = [
-        hands[0].update(&state.hand_measurement(0)),
-        hands[1].update(&state.hand_measurement(1)),
-    ];
-    [
-        u[0].torques[0],
-        u[0].torques[1],
-        u[1].torques[0],
-        u[1].torques[1],
-    ]
+impl Grasp {
+    /// Both controllers' torques at the grasp, by finger (the closed loop's).
+    pub fn torques(&self) -> [Vector3<f64>; FINGERS] {
+        ClosedLoop::at(&self.model, &self.hands, &self.state)
+            .expect("the grasp evaluates")
+            .torques
+    }
 }
 
 /// Both hands' controllers with the paper's gains, idle until a strategy takes hold.
@@ -96,4 +101,23 @@ pub fn holding_giver() -> handover::strategy::Giver {
         release_load: 0.0,
         release_grip: 0.0,
     })
+}
+
+/// The paper's Fig. 1 run, recording nothing.
+pub fn fig1() -> handover::sim::Simulation {
+    let mut sim = Scenario::default()
+        .build()
+        .expect("the default scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
+
+/// The giver alone for 3 s, recording nothing.
+pub fn one_hand() -> handover::sim::Simulation {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = handover::scenario::BehaviourSpec::None;
+    sc.timeline.end = 3.0;
+    let mut sim = sc.build().expect("the one-hand scenario builds");
+    sim.options.record_interval = None;
+    sim
 }

@@ -1,4 +1,4 @@
-//! Contact modes (MODEL.md §5): rolling, sliding and separated contacts, and the located events
+//! Contact modes (docs/model.md, "Contact modes"): rolling, sliding and separated contacts, and the located events
 //! that switch between them.
 //!
 //! What these tests protect:
@@ -23,16 +23,15 @@
 //! f_d (l + 2r)/(2r) along the horizontal span is exactly the normal force of the static grasp.
 #![allow(clippy::unwrap_used)]
 
-use handover::analysis::{closed_loop_evaluation, lyapunov, settle};
+use handover::analysis::{closed_loop_evaluation, settle};
+use handover::contact::{law, ContactLaw};
 use handover::control::{GripLaw, LoadLaw};
 use handover::dynamics::{self, ContactFrame};
-use handover::model::{face_of, Elbow, Face, Friction, Model, FINGERS, OBJECT};
+use handover::model::{face_of, Elbow, Face, Friction, Hand, Model, FINGERS, OBJECT};
 use handover::placement::Placement;
 use handover::placement::{place_finger, placed_state, table_ii_joints, TABLE_II_PLACEMENTS};
 use handover::scenario::{BehaviourSpec, FrictionKind, Scenario};
-use handover::sim::{
-    Event, EventKind, ModeReason, Observer, Options, Report, Sample, Simulation, Termination,
-};
+use handover::sim::{Event, EventKind, ModeReason, Options, Report, Simulation, Termination};
 use handover::state::{ContactMode, Coordinates, SlipDirection, State};
 use handover::strategy::GiverStrategyKind;
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
@@ -40,96 +39,7 @@ use std::f64::consts::PI;
 use std::sync::OnceLock;
 
 mod common;
-
-// ---------------------------------------------------------------------------------------------
-// Recording
-// ---------------------------------------------------------------------------------------------
-
-/// What the tests keep of one recorded instant.
-#[derive(Debug, Clone, Copy)]
-struct Rec {
-    state: State,
-    normal: [f64; FINGERS],
-    tangential: [f64; FINGERS],
-    contacts: [ContactFrame; FINGERS],
-    acceleration: Coordinates,
-    /// Kinetic plus gravitational potential energy of fingers and object [J].
-    energy: f64,
-    /// ∫u·q̇ dt [J].
-    work: f64,
-    /// ∫ friction power dt [J].
-    friction: f64,
-    /// ∫W dt [J].
-    damping: f64,
-    /// The Lyapunov function (24) [J].
-    lyapunov: f64,
-}
-
-impl Rec {
-    fn t(&self) -> f64 {
-        self.state.time
-    }
-}
-
-#[derive(Debug, Default)]
-struct Recorder {
-    recs: Vec<Rec>,
-    events: Vec<Event>,
-}
-
-impl Observer for Recorder {
-    fn sample(&mut self, s: &Sample) {
-        let e = s.evaluation;
-        let r = Rec {
-            state: *s.state,
-            normal: e.normal_force,
-            tangential: e.tangential_force,
-            contacts: e.contacts,
-            acceleration: e.acceleration,
-            energy: dynamics::kinetic_energy(s.model, s.state)
-                + dynamics::potential_energy(s.model, s.state),
-            work: s.actuator_work,
-            friction: s.friction_loss,
-            damping: s.damping_loss,
-            lyapunov: lyapunov(s.model, s.state, s.hands),
-        };
-        // A resumed run records its first instant again: keep the newer record.
-        match self.recs.last_mut() {
-            Some(last) if last.t() == r.t() => *last = r,
-            _ => self.recs.push(r),
-        }
-    }
-
-    fn event(&mut self, e: &Event) {
-        self.events.push(*e);
-    }
-}
-
-impl Recorder {
-    /// Contact events (finger, from, to, reason) with their times.
-    fn contact_events(&self) -> Vec<(f64, usize, ContactMode, ContactMode, ModeReason)> {
-        self.events
-            .iter()
-            .filter_map(|e| match e.kind {
-                EventKind::Contact {
-                    finger,
-                    from,
-                    to,
-                    reason,
-                } => Some((e.time, finger, from, to, reason)),
-                _ => None,
-            })
-            .collect()
-    }
-
-    fn samples_between(&self, a: f64, b: f64) -> Vec<Rec> {
-        self.recs
-            .iter()
-            .filter(|r| r.t() > a && r.t() < b)
-            .copied()
-            .collect()
-    }
-}
+use common::observers::{Rec, Recorder};
 
 // ---------------------------------------------------------------------------------------------
 // Set-ups
@@ -193,9 +103,9 @@ fn run_until(sim: &Simulation, t: f64) -> Simulation {
         report.termination
     );
     assert!(
-        (s.state.time - t).abs() <= 1e-15,
+        (s.data.state.time - t).abs() <= 1e-15,
         "stopped at {}",
-        s.state.time
+        s.data.state.time
     );
     s
 }
@@ -211,13 +121,18 @@ fn extrapolated_zero(sim: &Simulation, te: f64, g: impl Fn(&Simulation) -> f64) 
 }
 
 fn normal_force(sim: &Simulation, i: usize) -> f64 {
-    closed_loop_evaluation(&sim.model, &sim.hands, &sim.state)
+    closed_loop_evaluation(&sim.model, &sim.data.hands, &sim.data.state)
         .unwrap()
         .normal_force[i]
 }
 
 fn contact(sim: &Simulation, i: usize) -> ContactFrame {
-    dynamics::kinematics_stage(&sim.model, &sim.state.position, &sim.state.velocity).2[i]
+    dynamics::kinematics_stage(
+        &sim.model,
+        &sim.data.state.position,
+        &sim.data.state.velocity,
+    )
+    .2[i]
 }
 
 /// Inward normal and tangent of finger `i`'s face at object angle θ, from the geometry.
@@ -242,7 +157,7 @@ fn slide_run() -> (Simulation, Simulation, Report, Recorder) {
     sc.simulation.record_interval = 2e-4;
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(0.0);
+    sim.data.hands[0].load = LoadLaw::Constant(0.0);
     sim.options.end_time = 0.3;
     let seg = sim.clone();
     let report = sim.run(&mut rec);
@@ -259,11 +174,11 @@ fn stick_run() -> (Simulation, Simulation, Recorder) {
     sc.simulation.record_interval = 2e-4;
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(0.0);
+    sim.data.hands[0].load = LoadLaw::Constant(0.0);
     sim.options.end_time = STICK_SWITCH;
     sim.run(&mut rec);
-    sim.hands[0].grip = GripLaw::Constant(4.5);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].grip = GripLaw::Constant(4.5);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 0.3;
     let seg = sim.clone();
     let report = sim.run(&mut rec);
@@ -290,11 +205,11 @@ fn separation_run() -> SeparationRun {
     let sc = squeeze(FrictionKind::Ideal, 1.0, RAMP.1);
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 1.0;
     settle(&mut sim, 1e-11, 30.0, "squeeze").expect("settles");
-    let ramp_start = sim.state.time;
-    sim.hands[0].grip = GripLaw::Ramp {
+    let ramp_start = sim.data.state.time;
+    sim.data.hands[0].grip = GripLaw::Ramp {
         start: ramp_start,
         end: ramp_start + RAMP.0,
         from: RAMP.1,
@@ -306,9 +221,9 @@ fn separation_run() -> SeparationRun {
     let mut rec = Recorder::default();
     let report = sim.run(&mut rec);
     assert_eq!(report.termination, Termination::EndTime);
-    let opened = sim.state.time;
-    let m = sim.state.hand_measurement(0);
-    sim.hands[0].open(&m);
+    let opened = sim.data.state.time;
+    let m = sim.data.state.hand_measurement(Hand::Giver);
+    sim.data.hands[0].open(&m);
     sim.options.end_time = opened + 1.0;
     let report = sim.run(&mut rec);
     SeparationRun {
@@ -561,14 +476,18 @@ fn consistency(model: &Model, initial: [ContactMode; FINGERS], rec: &Recorder) -
     c
 }
 
-/// The conditions of MODEL.md §5 with their tolerances: f ≥ −1e-9 N (round-off of forces of
+/// The conditions of the contact law (docs/model.md, "Contact law and tolerances") with their tolerances: f ≥ −1e-9 N (round-off of forces of
 /// order 1–10 N), |λ| ≤ μ f (1 + 1e-9) on rolling contacts, λ = μ σ f to 1e-12 N on sliding
 /// ones, no separated tip more than 1e-9 m inside its face, touching gaps ≤ 1e-9 m, and slip
 /// against the sliding direction ≤ 1e-9 m/s (a slip that stops is switched at its located zero,
 /// within 1e-10 s of slip deceleration ≲ 10 m/s²).
 fn assert_consistent(name: &str, c: &Consistency) {
     println!("{name}: {c:?}");
-    assert!(c.tension >= -1e-9, "{name}: tension {:e} N", c.tension);
+    assert!(
+        c.tension >= -law::FORCE_TOLERANCE,
+        "{name}: tension {:e} N",
+        c.tension
+    );
     assert!(
         c.cone <= 1.0 + 1e-9,
         "{name}: force outside the cone, ratio {}",
@@ -580,17 +499,17 @@ fn assert_consistent(name: &str, c: &Consistency) {
         c.sliding
     );
     assert!(
-        c.penetration <= 1e-9,
+        c.penetration <= law::GAP_TOLERANCE,
         "{name}: penetration {:e} m",
         c.penetration
     );
     assert!(
-        c.touching_gap <= 1e-9,
+        c.touching_gap <= law::GAP_TOLERANCE,
         "{name}: touching gap {:e} m",
         c.touching_gap
     );
     assert!(
-        c.wrong_slip <= 1e-9,
+        c.wrong_slip <= law::SPEED_TOLERANCE,
         "{name}: slip against its mode {:e} m/s",
         c.wrong_slip
     );
@@ -609,6 +528,13 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
     let (l, r) = (model.object.width, model.fingers[0].tip_radius);
     let big_f = grip * (l + 2.0 * r) / (2.0 * r);
     assert!(2.0 * mu * big_f < m_o * g);
+    let (t_slide, t_off) = slide_events(&rec, &report);
+    check_sliding_phase(&model, &rec, mu, big_f, (t_slide, t_off));
+    check_slide_event_times(&seg, &model, mu, (t_slide, t_off));
+}
+
+/// The squeeze's events: both contacts start to slide together, then reach the face's end.
+fn slide_events(rec: &Recorder, report: &Report) -> (f64, f64) {
     let ev = rec.contact_events();
     // Both contacts start to slide together (the grasp is symmetric), the fingertips moving up
     // relative to the object: along +t on the left face (t = +y) and −t on the right (t = −y).
@@ -630,7 +556,16 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
         .0;
     assert!(!matches!(report.termination, Termination::Failed(_)));
 
-    // Inside the sliding phase: the measured change of ẏ_o over two intervals against Simpson's
+    (t_slide, t_off)
+}
+
+/// Inside the sliding phase (t_slide, t_off): ÿ_o against −g + μΣf/m_o and −g + 2μF/m_o, and
+/// Newton–Euler for the object.
+fn check_sliding_phase(model: &Model, rec: &Recorder, mu: f64, big_f: f64, phase: (f64, f64)) {
+    let (t_slide, t_off) = phase;
+    let (m_o, g) = (model.object.mass, model.gravity);
+    let r = model.fingers[0].tip_radius;
+    // The measured change of ẏ_o over two intervals against Simpson's
     // rule on ÿ_o = −g + μ(f_1 + f_2)/m_o (vertical faces: the normals carry no weight).
     let w = rec.samples_between(t_slide + 1e-3, t_off - 1e-3);
     assert!(w.len() > 400, "{} samples", w.len());
@@ -703,18 +638,20 @@ fn object_squeezed_below_its_friction_limit_slides_down_at_minus_g_plus_two_mu_f
         worst_theta <= 1e-12,
         "the faces tilted: θ_o = {worst_theta:e}"
     );
+}
 
+/// The cone and face events of the squeeze at their located times.
+fn check_slide_event_times(seg: &Simulation, model: &Model, mu: f64, events: (f64, f64)) {
+    let (t_slide, t_off) = events;
     // The cone and face events at their located times, against zeros extrapolated from states
     // integrated to fixed times before them.
     let mu_f_minus_lambda = |s: &Simulation| {
-        let e = closed_loop_evaluation(&s.model, &s.hands, &s.state).unwrap();
+        let e = closed_loop_evaluation(&s.model, &s.data.hands, &s.data.state).unwrap();
         mu * e.normal_force[0] - e.tangential_force[0].abs()
     };
     let half = 0.5 * model.object.height;
-    let t_cone = extrapolated_zero(&seg, t_slide, mu_f_minus_lambda);
-    let t_face = extrapolated_zero(&seg, t_off, |s| {
-        half - contact(s, 0).point_in_object.y.abs()
-    });
+    let t_cone = extrapolated_zero(seg, t_slide, mu_f_minus_lambda);
+    let t_face = extrapolated_zero(seg, t_off, |s| half - contact(s, 0).point_in_object.y.abs());
     println!(
         "cone event {t_slide:.12} s vs extrapolated {t_cone:.12} s ({:.1e} s); face event {t_off:.12} s vs {t_face:.12} s ({:.1e} s)",
         t_slide - t_cone,
@@ -741,12 +678,12 @@ fn object_squeezed_above_its_friction_limit_holds_without_creep() {
     let big_f = grip * (model.object.width + 2.0 * r) / (2.0 * r);
     assert!(2.0 * mu * big_f > m_o * g);
     // The fingers push up by the load term m_o g; only friction passes it on to the object.
-    sim.hands[0].load = LoadLaw::Constant(m_o);
+    sim.data.hands[0].load = LoadLaw::Constant(m_o);
     sim.options.end_time = 1.0;
     sim.run(&mut rec);
     settle(&mut sim, 1e-12, 30.0, "squeeze").expect("settles");
-    let t_s = sim.state.time;
-    let y_s = sim.state.object_position().y;
+    let t_s = sim.data.state.time;
+    let y_s = sim.data.state.object_position().y;
     sim.options.record_interval = Some(1e-2);
     sim.options.end_time = t_s + 10.0;
     let report = sim.run(&mut rec);
@@ -769,7 +706,7 @@ fn object_squeezed_above_its_friction_limit_holds_without_creep() {
             cone = cone.max(r.tangential[i].abs() / (mu * r.normal[i]));
         }
     }
-    drift = drift.max((sim.state.object_position().y - y_s).abs());
+    drift = drift.max((sim.data.state.object_position().y - y_s).abs());
     println!(
         "held from {t_s:.1} s for 10 s: vertical drift {drift:.2e} m, rolling-constraint residual {slip:.2e} m, \
          |λ|/μf ≤ {cone:.4} (λ = {:.6} N, f = {:.6} N)",
@@ -835,8 +772,14 @@ fn sliding_contacts_stick_again_where_the_slip_velocity_crosses_zero() {
 fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_the_object_falls_freely(
 ) {
     let run = separation_run();
-    let model = run.sim.model;
-    let g = model.gravity;
+    let te2 = check_separations(&run);
+    check_free_fall(&run, te2);
+    check_drop(&run);
+}
+
+/// The two separations at the zero of the normal force: against the closed form, against a
+/// zero extrapolated from states before it, and against a finer run. Returns the second one.
+fn check_separations(run: &SeparationRun) -> f64 {
     let sep: Vec<_> = run
         .rec
         .contact_events()
@@ -891,7 +834,12 @@ fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_th
     assert_eq!(fine_sep.len(), 2);
     assert!((fine_sep[0] - te1).abs() <= 1e-8 && (fine_sep[1] - te2).abs() <= 1e-8);
 
-    // Free fall from the second separation: the exact parabola.
+    te2
+}
+
+/// Free fall from the second separation `te2`: the exact parabola.
+fn check_free_fall(run: &SeparationRun, te2: f64) {
+    let g = run.sim.model.gravity;
     let reference = *run
         .rec
         .recs
@@ -933,14 +881,17 @@ fn fingers_pulled_off_the_faces_separate_at_the_zero_of_the_normal_force_then_th
     // 0.06 m coordinates.
     assert!(worst_p <= 1e-12, "position error {worst_p:e} m");
     assert!(worst_v <= 1e-11, "velocity error {worst_v:e} m/s");
+}
 
-    // The drop: reported once the object is drop_distance below the lowest fingertip.
+/// The drop: reported once the object is drop_distance below the lowest fingertip.
+fn check_drop(run: &SeparationRun) {
+    let model = run.sim.model;
     assert_eq!(run.report.termination, Termination::Dropped);
     assert!(matches!(
         run.rec.events.last().map(|e| e.kind),
         Some(EventKind::Dropped)
     ));
-    let s = &run.sim.state;
+    let s = &run.sim.data.state;
     let lowest = |s: &State| {
         (0..2)
             .map(|i| model.fingers[i].tip_position(&s.joint_angles(i)).y)
@@ -969,11 +920,11 @@ fn opening_the_hand_between_run_segments_separates_its_contacts_at_once() {
     let sc = squeeze(FrictionKind::Ideal, 1.0, 4.5);
     let mut rec = Recorder::default();
     let mut sim = start(&sc, &mut rec);
-    sim.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
+    sim.data.hands[0].load = LoadLaw::Constant(sim.model.object.mass);
     sim.options.end_time = 0.5;
     sim.run(&mut rec);
-    let m = sim.state.hand_measurement(0);
-    sim.hands[0].open(&m);
+    let m = sim.data.state.hand_measurement(Hand::Giver);
+    sim.data.hands[0].open(&m);
     sim.options.end_time = 0.6;
     let mut rec = Recorder::default();
     sim.run(&mut rec);
@@ -1065,6 +1016,13 @@ fn impulses(rec: &Recorder, i: usize) -> Vec<(f64, f64, f64)> {
 #[test]
 fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
     let seg = impact_setup(Friction::Ideal, 2e-4, 0.1, [0.0; 3]);
+    let te = check_impact_without_penetration(&seg);
+    check_impact_balance(&seg, te);
+}
+
+/// The driven fingertip's one impact: located, logged as a rolling impact, and with no
+/// penetration at any recorded instant (every 10 µs) nor just before it. Returns its time.
+fn check_impact_without_penetration(seg: &Simulation) -> f64 {
     let mut sim = seg.clone();
     let mut rec = Recorder::default();
     let report = sim.run(&mut rec);
@@ -1076,20 +1034,36 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
         && e.2 == ContactMode::Separated
         && e.3 == ContactMode::Rolling
         && e.4 == ModeReason::Impact));
-    // No penetration at any recorded instant (every 10 µs), nor just before the located impact.
-    let c = consistency(&sim.model, seg.state.modes, &rec);
+    let c = consistency(&sim.model, seg.data.state.modes, &rec);
     let min_gap = rec
         .recs
         .iter()
         .map(|r| r.contacts[0].gap)
         .fold(f64::INFINITY, f64::min);
-    let pre = run_until(&seg, te - 2e-10);
+    let pre = run_until(seg, te - 2e-10);
     let k = contact(&pre, 0);
     let gap_at_impact = k.gap - k.approach_velocity * 2e-10;
+    println!(
+        "impact at {te:.12} s: gap at impact {gap_at_impact:.1e} m, smallest recorded gap {min_gap:.1e} m"
+    );
+    assert_consistent("impact (ideal)", &c);
+    assert!(min_gap >= -1e-9, "penetration {min_gap:e} m");
+    assert!(
+        (-1e-9..=1e-9).contains(&gap_at_impact),
+        "gap at impact {gap_at_impact:e} m"
+    );
+    te
+}
+
+/// The impact at `te` re-run from just before it: the impulse balances the finger's and the
+/// object's momentum, and the kinetic energy lost is ½ Δẋᵀ M Δẋ (a perfectly inelastic impact
+/// is the M-orthogonal projection); afterwards the contact neither approaches nor slips.
+fn check_impact_balance(seg: &Simulation, te: f64) {
+    let model = seg.model;
     // Velocities just before and after, corrected to the impact instant by the accelerations
     // there (the remaining error is of order jerk·δ², with δ = 1e-8 s).
     let delta = 1e-8;
-    let minus = run_until(&seg, te - delta);
+    let minus = run_until(seg, te - delta);
     let mut plus = minus.clone();
     plus.options.end_time = te + delta;
     plus.options.record_interval = None;
@@ -1099,39 +1073,31 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
     assert_eq!(hit.len(), 1);
     let (t_hit, p, p_t) = hit[0];
     let acc = |s: &Simulation| {
-        closed_loop_evaluation(&s.model, &s.hands, &s.state)
+        closed_loop_evaluation(&s.model, &s.data.hands, &s.data.state)
             .unwrap()
             .acceleration
     };
-    let v_minus = minus.state.velocity + acc(&minus) * (t_hit - minus.state.time);
-    let v_plus = plus.state.velocity - acc(&plus) * (plus.state.time - t_hit);
+    let v_minus = minus.data.state.velocity + acc(&minus) * (t_hit - minus.data.state.time);
+    let v_plus = plus.data.state.velocity - acc(&plus) * (plus.data.state.time - t_hit);
     let (object_res, finger_res) =
-        impulse_balance(&sim.model, &plus.state, &v_minus, &v_plus, 0, p, p_t);
+        impulse_balance(&model, &plus.data.state, &v_minus, &v_plus, 0, p, p_t);
     let ke = |v: &Coordinates| {
-        let mut s = plus.state;
+        let mut s = plus.data.state;
         s.velocity = *v;
-        dynamics::kinetic_energy(&sim.model, &s)
+        dynamics::kinetic_energy(&model, &s)
     };
     let (ke_minus, ke_plus) = (ke(&v_minus), ke(&v_plus));
-    // A perfectly inelastic impact is the M-orthogonal projection: it removes ½ Δẋᵀ M Δẋ.
     let dv = v_plus - v_minus;
-    let mut dv_state = plus.state;
+    let mut dv_state = plus.data.state;
     dv_state.velocity = dv;
-    let loss = dynamics::kinetic_energy(&sim.model, &dv_state);
+    let loss = dynamics::kinetic_energy(&model, &dv_state);
     let after = contact(&plus, 0);
     println!(
-        "impact at {te:.12} s (re-run: {t_hit:.12} s): P = {p:.6e} N·s, P_t = {p_t:.6e} N·s; gap at impact {gap_at_impact:.1e} m, \
-         smallest recorded gap {min_gap:.1e} m; momentum residuals object {object_res:.1e}, finger {finger_res:.1e}; \
+        "impact re-run: {t_hit:.12} s: P = {p:.6e} N·s, P_t = {p_t:.6e} N·s; momentum residuals object {object_res:.1e}, finger {finger_res:.1e}; \
          KE {ke_minus:.9e} → {ke_plus:.9e} J (loss {:.9e} J, ½ΔẋᵀMΔẋ = {loss:.9e} J); after: approach {:.1e} m/s, slip {:.1e} m/s",
         ke_minus - ke_plus,
         after.approach_velocity,
         after.slip_velocity
-    );
-    assert_consistent("impact (ideal)", &c);
-    assert!(min_gap >= -1e-9, "penetration {min_gap:e} m");
-    assert!(
-        (-1e-9..=1e-9).contains(&gap_at_impact),
-        "gap at impact {gap_at_impact:e} m"
     );
     assert!((t_hit - te).abs() <= 2e-10);
     assert!(p > 0.0);
@@ -1149,11 +1115,11 @@ fn fingertip_driven_onto_a_face_strikes_it_inelastically_without_penetration() {
 /// exact, and M_s Δẋ = −Σ (rows)ᵀ P must hold to round-off.
 fn exact_impact(friction: Friction) -> (Simulation, State, State, Recorder) {
     let mut sim = impact_setup(friction, -1e-11, 0.1, [0.0, -0.05, 0.0]);
-    let before = sim.state;
+    let before = sim.data.state;
     sim.options.end_time = 0.0;
     let mut rec = Recorder::default();
     sim.run(&mut rec);
-    let after = sim.state;
+    let after = sim.data.state;
     (sim, before, after, rec)
 }
 
@@ -1291,8 +1257,13 @@ fn energy_balance(mu: f64, w: &[Rec], events: &[Event]) -> (f64, f64, f64, f64) 
 
 #[test]
 fn energy_balance_holds_through_sliding_phases() {
-    // The squeezed object sliding down (μ = 0.02), from the start (rolling) through the cone
-    // event to the face's end.
+    check_squeeze_energy_balance();
+    check_weak_receiver_energy_balance();
+}
+
+/// The squeezed object sliding down (μ = 0.02), from the start (rolling) through the cone event
+/// to the face's end: ΔE = ∫u·q̇ − ∫friction, and V + ∫W + ∫friction constant.
+fn check_squeeze_energy_balance() {
     let (_, _, _, rec) = slide_run();
     let ev = rec.contact_events();
     let t_slide = ev[0].0;
@@ -1340,9 +1311,11 @@ fn energy_balance_holds_through_sliding_phases() {
     assert!(rate <= 1e-7, "friction loss rate off by {rate:e}");
     assert!(growth > 0.0);
     assert!(lyap <= 1e-10, "{lyap:e}");
+}
 
-    // The weak receiver under Coulomb μ = 1: the receiver slides from ≈ 6.91 s, the giver opens
-    // at 7 s, the object slides out past the receiver's fingertips at ≈ 7.06 s.
+/// The weak receiver under Coulomb μ = 1: the receiver slides from ≈ 6.91 s, the giver opens at
+/// 7 s, the object slides out past the receiver's fingertips at ≈ 7.06 s.
+fn check_weak_receiver_energy_balance() {
     for run in &weak_runs()[..2] {
         let ev = run.rec.contact_events();
         let t_off = ev
@@ -1377,47 +1350,23 @@ fn energy_balance_holds_through_sliding_phases() {
 // ---------------------------------------------------------------------------------------------
 
 /// The guard of a contact event, evaluated at a recorded instant, in the sense that it becomes
-/// negative at the event (MODEL.md §5): f for tension, μ f − |λ| for the cone, h_o/2 − |Y| for
+/// negative at the event (docs/model.md, "Contact law and tolerances"): f for tension, μ f − |λ| for the cone, h_o/2 − |Y| for
 /// the face, σ·slip for a slip that stops.
 fn guard(model: &Model, r: &Rec, finger: usize, reason: ModeReason) -> Option<f64> {
-    let mu = model.friction.mu();
-    Some(match reason {
-        ModeReason::Tension => r.normal[finger],
-        ModeReason::ConeExceeded => mu * r.normal[finger] - r.tangential[finger].abs(),
-        ModeReason::OffFace => {
-            0.5 * model.object.height - r.contacts[finger].point_in_object.y.abs()
-        }
-        _ => return None,
-    })
+    let law = ContactLaw::of(model);
+    match reason {
+        ModeReason::Tension => Some(law.tension_margin(r.normal[finger])),
+        ModeReason::ConeExceeded => law.cone_margin(r.normal[finger], r.tangential[finger]),
+        ModeReason::OffFace => Some(law.face_margin(r.contacts[finger].point_in_object.y)),
+        _ => None,
+    }
 }
 
 #[test]
 fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
     let runs = weak_runs();
     let reference = &runs[1]; // max step 0.002 s, relative tolerance 1e-10
-    let key = |run: &WeakRun| -> Vec<(usize, ContactMode, ContactMode, ModeReason)> {
-        run.rec
-            .contact_events()
-            .iter()
-            .map(|e| (e.1, e.2, e.3, e.4))
-            .collect()
-    };
-    for run in runs {
-        println!(
-            "max step {} s, rtol {:e}: {:?} at {:.6} s, {} steps",
-            run.max_step,
-            run.relative_tolerance,
-            run.report.termination,
-            run.report.end_time,
-            run.report.stats.steps
-        );
-        assert_eq!(run.report.termination, Termination::Dropped);
-        assert_eq!(
-            key(run),
-            key(reference),
-            "the same contact events in the same order"
-        );
-    }
+    check_same_contact_events(runs, reference);
     let ev_ref = reference.rec.contact_events();
     let slide = ev_ref
         .iter()
@@ -1446,24 +1395,7 @@ fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
             let allowed = if !located {
                 1e-12
             } else {
-                let before: Vec<&Rec> = reference
-                    .rec
-                    .recs
-                    .iter()
-                    .filter(|x| x.t() < r.0.min(e.0))
-                    .collect();
-                let (a, b) = (before[before.len() - 2], before[before.len() - 1]);
-                let other = run
-                    .rec
-                    .recs
-                    .iter()
-                    .find(|x| (x.t() - b.t()).abs() < 1e-12)
-                    .expect("common instant");
-                let g_ref = guard(&run.model, b, e.1, e.4).expect("guard");
-                let g_run = guard(&run.model, other, e.1, e.4).expect("guard");
-                let slope =
-                    (g_ref - guard(&run.model, a, e.1, e.4).expect("guard")) / (b.t() - a.t());
-                4.0 * (g_ref - g_run).abs() / slope.abs() + 2e-10
+                located_spread(reference, run, e, r)
             };
             println!(
                 "  finger {} {} → {} ({}): {:.12} s vs {:.12} s: spread {dt:.1e} s, allowed {allowed:.1e} s",
@@ -1485,6 +1417,61 @@ fn contact_event_times_do_not_depend_on_the_step_size_or_tolerance() {
     }
 }
 
+/// Every run has the same contact events in the same order as the reference, and drops.
+fn check_same_contact_events(runs: &[WeakRun], reference: &WeakRun) {
+    let key = |run: &WeakRun| -> Vec<(usize, ContactMode, ContactMode, ModeReason)> {
+        run.rec
+            .contact_events()
+            .iter()
+            .map(|e| (e.1, e.2, e.3, e.4))
+            .collect()
+    };
+    for run in runs {
+        println!(
+            "max step {} s, rtol {:e}: {:?} at {:.6} s, {} steps",
+            run.max_step,
+            run.relative_tolerance,
+            run.report.termination,
+            run.report.end_time,
+            run.report.stats.steps
+        );
+        assert_eq!(run.report.termination, Termination::Dropped);
+        assert_eq!(
+            key(run),
+            key(reference),
+            "the same contact events in the same order"
+        );
+    }
+}
+
+/// A contact event as the recorder lists it: (time, finger, from, to, reason).
+type ContactEvent = (f64, usize, ContactMode, ContactMode, ModeReason);
+
+/// The spread of a located event's time that the tolerances allow: the difference of the two
+/// runs' guard values at the last instant both recorded before the event (the trajectory error
+/// at these tolerances, as the guard sees it), divided by the guard's slope there, with a factor
+/// 4 for the error's growth over the last millisecond, plus the event bracket (1e-10 s) of each
+/// run.
+fn located_spread(reference: &WeakRun, run: &WeakRun, e: &ContactEvent, r: &ContactEvent) -> f64 {
+    let before: Vec<&Rec> = reference
+        .rec
+        .recs
+        .iter()
+        .filter(|x| x.t() < r.0.min(e.0))
+        .collect();
+    let (a, b) = (before[before.len() - 2], before[before.len() - 1]);
+    let other = run
+        .rec
+        .recs
+        .iter()
+        .find(|x| (x.t() - b.t()).abs() < 1e-12)
+        .expect("common instant");
+    let g_ref = guard(&run.model, b, e.1, e.4).expect("guard");
+    let g_run = guard(&run.model, other, e.1, e.4).expect("guard");
+    let slope = (g_ref - guard(&run.model, a, e.1, e.4).expect("guard")) / (b.t() - a.t());
+    4.0 * (g_ref - g_run).abs() / slope.abs() + 2e-10
+}
+
 // ---------------------------------------------------------------------------------------------
 // 6. Mode consistency
 // ---------------------------------------------------------------------------------------------
@@ -1494,7 +1481,7 @@ fn contact_modes_are_consistent_after_every_switch() {
     let (seg, sim, _, rec) = slide_run();
     assert_consistent(
         "squeeze slide",
-        &consistency(&sim.model, seg.state.modes, &rec),
+        &consistency(&sim.model, seg.data.state.modes, &rec),
     );
     let (_, sim, rec) = stick_run();
     assert_consistent(
@@ -1504,7 +1491,11 @@ fn contact_modes_are_consistent_after_every_switch() {
     let run = separation_run();
     assert_consistent(
         "squeeze pulled apart",
-        &consistency(&run.sim.model, run.ramp_start_sim.state.modes, &run.rec),
+        &consistency(
+            &run.sim.model,
+            run.ramp_start_sim.data.state.modes,
+            &run.rec,
+        ),
     );
     for friction in [Friction::Ideal, Friction::Coulomb { mu: 0.1 }] {
         let seg = impact_setup(friction, 2e-4, 0.1, [0.0, -0.05, 0.0]);
@@ -1514,7 +1505,7 @@ fn contact_modes_are_consistent_after_every_switch() {
         assert!(!impulses(&rec, 0).is_empty());
         assert_consistent(
             &format!("impact {friction:?}"),
-            &consistency(&sim.model, seg.state.modes, &rec),
+            &consistency(&sim.model, seg.data.state.modes, &rec),
         );
     }
     for run in weak_runs() {
