@@ -10,9 +10,8 @@ results.csv of a small sweep (run here with --binary), each reader must:
   rounds correctly) and every empty field as missing;
 
 and the values must be the ones the binary computed, checked against summary.json (written by
-a different float formatter): the last trajectory row's time is `end_time`, the largest
-|force angle| of each finger is `max_force_angle_deg`, the events' phase times are the
-summary's times, and a sweep row equals the summary of `handover run` with the same overrides.
+a different float formatter): the last trajectory row's time is `end_time`, the events' phase
+times are the summary's times, and a sweep row equals the summary of `handover run` with the same overrides.
 
 polars types a column from its first 100 rows by default (`infer_schema_length=100`); a column
 that is empty in all of them (the receiver's quantities before its contact at t_0) comes out
