@@ -34,7 +34,7 @@ fn progress_bar(end_time: f64) -> ProgressBar {
 
 /// The default output directory of a scenario: `handover-out/<name>`, the name checked to be a
 /// plain directory name.
-fn default_out(name: &str) -> Result<PathBuf, CliError> {
+pub(crate) fn default_out(name: &str) -> Result<PathBuf, CliError> {
     let plain = !name.is_empty()
         && name != "."
         && name != ".."
@@ -46,7 +46,7 @@ fn default_out(name: &str) -> Result<PathBuf, CliError> {
     } else {
         Err(CliError::bad_input(format!(
             "name = {name:?}: expected a name usable as a directory name (letters, digits, \
-             `-`, `_`, `.`), or give --out DIR"
+             `-`, `_`, `.`, `+`), or give --out DIR"
         )))
     }
 }

@@ -780,6 +780,16 @@ fn sampling_mistakes_are_named() {
             format!("{}uniform = [0.05, 0.1]\n", random.replace("samples = 5", "samples = 2.5")),
             "samples = 2.5: expected a whole number ≥ 1",
         ),
+        (
+            format!("{grid}range = {{ from = 0.05, to = 0.1, count = 1 }}\n"),
+            "count = 1 }: one value cannot span two ends",
+        ),
+        (
+            format!(
+                "{grid}values = [0.05]\n[[vary]]\nkey = \"giver.grip_force\"\nvalues = [4.0]\n[map]\nx = \"object.mass\"\ny = \"object.mass\"\n"
+            ),
+            "map: x = y = `object.mass`: expected two different varied keys",
+        ),
     ] {
         let file = write_sweep(dir.path(), &text);
         let o = in_dir(dir.path()).arg("sweep").arg(&file).assert().code(2);
@@ -787,4 +797,78 @@ fn sampling_mistakes_are_named() {
         assert!(stderr.contains(needle), "{text}: {stderr}");
         assert!(stderr.contains("small.toml"), "{stderr}");
     }
+}
+
+#[test]
+fn a_sweep_named_outside_its_output_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["../../escape", "..", "a/b"] {
+        let text = GRID.replace("name = \"g\"", &format!("name = {name:?}"));
+        let file = write_sweep(dir.path(), &text);
+        let o = in_dir(dir.path()).arg("sweep").arg(&file).assert().code(2);
+        assert!(
+            stderr_of(&o).contains("expected a name usable as a directory name"),
+            "{name}: {}",
+            stderr_of(&o)
+        );
+        assert!(!dir.path().join("handover-out").exists(), "{name}");
+        assert!(!dir.path().parent().unwrap().join("escape").exists());
+    }
+}
+
+#[test]
+fn a_resume_after_a_cut_header_starts_afresh_and_timings_list_each_sample_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_sweep(dir.path(), GRID);
+    let whole = dir.path().join("whole");
+    sweep(&file, &whole, &["--no-plots"]);
+    let cut = dir.path().join("cut");
+    sweep(&file, &cut, &["--no-plots"]);
+    // Cut mid-header: nothing complete to keep, so the resume runs every sample.
+    let results = read(&cut.join("results.csv"));
+    std::fs::write(cut.join("results.csv"), &results[..10]).unwrap();
+    resume(dir.path(), &file, &cut).success();
+    assert_eq!(
+        read(&cut.join("results.csv")),
+        read(&whole.join("results.csv"))
+    );
+    // Cut after four rows: the resume keeps them, and timings.csv lists every sample once.
+    let lines: Vec<&str> = results.lines().collect();
+    std::fs::write(cut.join("results.csv"), lines[..5].join("\n") + "\n").unwrap();
+    resume(dir.path(), &file, &cut).success();
+    assert_eq!(
+        read(&cut.join("results.csv")),
+        read(&whole.join("results.csv"))
+    );
+    let timings = read(&cut.join("timings.csv"));
+    let samples: Vec<&str> = timings
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(samples, (0..9).map(|i| i.to_string()).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_sweep_run_again_leaves_none_of_the_earlier_maps_or_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_sweep(dir.path(), GRID);
+    let out = dir.path().join("out");
+    sweep(&file, &out, &[]);
+    let derived = |out: &Path| {
+        let mut names: Vec<String> = std::fs::read_dir(out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.starts_with("map-") || n == "report.html")
+            .collect();
+        names.sort();
+        names
+    };
+    assert!(derived(&out).iter().any(|n| n == "report.html"));
+    assert!(derived(&out).iter().any(|n| n.starts_with("map-outcome")));
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    sweep(&file, &out, &["--no-plots"]);
+    assert_eq!(derived(&out), Vec::<String>::new());
+    assert!(out.join("summary.txt").is_file());
+    assert_eq!(read(&out.join("notes.txt")), "mine");
 }

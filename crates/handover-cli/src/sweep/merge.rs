@@ -3,12 +3,12 @@
 //! complete. Nothing is written unless all of that holds.
 
 use super::sample::Sweep;
-use super::shard::{Manifest, Shard};
+use super::shard::{check_rows, Manifest, Shard};
 use super::summary::finish;
 use crate::error::CliError;
 use anyhow::Context;
 use std::collections::BTreeMap;
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What a merge reports.
@@ -68,78 +68,22 @@ fn check_complete(dir: &Path, m: &Manifest, sweep: &Sweep) -> Result<(), String>
         shard.text(),
         dir.display()
     );
-    let mut file = std::fs::File::open(&path).map_err(|e| {
+    let text = std::fs::read(&path).map_err(|e| {
         format!(
             "{}: shard {}: cannot read ({e})",
             path.display(),
             shard.text()
         )
     })?;
-    let len = file.metadata().map(|md| md.len()).unwrap_or(0);
-    let mut last = [0u8; 1];
-    if len == 0
-        || file.seek(SeekFrom::Start(len - 1)).is_err()
-        || file.read_exact(&mut last).is_err()
-        || last[0] != b'\n'
-    {
+    if text.last() != Some(&b'\n') {
         return Err(format!(
             "{}: shard {} is incomplete: its last row is cut mid-line (the run was interrupted); {resume}",
             path.display(),
             shard.text()
         ));
     }
-    file.seek(SeekFrom::Start(0))
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut reader = csv::Reader::from_reader(std::io::BufReader::new(file));
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    let expected = sweep.header();
-    if header != expected {
-        return Err(format!(
-            "{}: shard {}: its columns are not this sweep's (expected {})",
-            path.display(),
-            shard.text(),
-            expected.join(",")
-        ));
-    }
-    let hash_col = expected.len() - 1;
-    let mut n = 0usize;
-    for record in reader.records() {
-        let record = record
-            .map_err(|e| format!("{}: shard {} is damaged: {e}", path.display(), shard.text()))?;
-        if n >= owned {
-            return Err(format!(
-                "{}: shard {} holds more rows than its {owned} samples",
-                path.display(),
-                shard.text()
-            ));
-        }
-        let want = shard.sample(n);
-        if record.get(0) != Some(want.to_string().as_str()) {
-            return Err(format!(
-                "{}: shard {}: row {} is sample {}, expected {want}",
-                path.display(),
-                shard.text(),
-                n + 1,
-                record.get(0).unwrap_or("")
-            ));
-        }
-        if record.get(hash_col) != Some(m.sweep_hash.as_str()) {
-            return Err(format!(
-                "{}: shard {}: row {} is of another sweep (sweep_hash {}, expected {})",
-                path.display(),
-                shard.text(),
-                n + 1,
-                record.get(hash_col).unwrap_or(""),
-                m.sweep_hash
-            ));
-        }
-        n += 1;
-    }
+    let n = check_rows(&text, &sweep.header(), &m.sweep_hash, shard, owned)
+        .map_err(|e| format!("{}: shard {}: {e}", path.display(), shard.text()))?;
     if n < owned {
         return Err(format!(
             "{}: shard {} is incomplete: {n} of its {owned} rows; {resume}",
@@ -268,39 +212,57 @@ pub fn merge(dirs: &[PathBuf], out: &Path, no_plots: bool) -> Result<MergeReport
     ordered.sort_by_key(|(_, m)| m.shard.index);
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the output directory", out.display()))?;
+    // results.csv and timings.csv under temporary names first, renamed once complete, so that
+    // an interrupted merge leaves no file that looks like a whole sweep's.
     let results = out.join("results.csv");
-    let mut readers = Vec::new();
-    for (dir, _) in &ordered {
-        let path = dir.join("results.csv");
-        readers.push(
-            csv::Reader::from_path(&path)
-                .with_context(|| format!("{}: cannot read", path.display()))?,
-        );
-    }
-    let mut writer = csv::Writer::from_path(&results)
-        .with_context(|| format!("{}: cannot create", results.display()))?;
-    writer
-        .write_record(sweep.header())
-        .context("write results.csv")?;
-    let mut record = csv::ByteRecord::new();
-    let n = reference.shards;
-    for i in 0..reference.samples {
-        let (dir, _) = &ordered[i % n];
-        let got = readers[i % n]
-            .read_byte_record(&mut record)
-            .with_context(|| format!("{}: read results.csv", dir.display()))?;
-        if !got {
-            return Err(CliError::Other(anyhow::anyhow!(
-                "{}: results.csv ended while merging (changed since it was checked?)",
-                dir.display()
-            )));
+    let results_tmp = crate::output::temporary_path(out, "results.csv");
+    let timings_tmp = crate::output::temporary_path(out, "timings.csv");
+    let written = (|| -> Result<(), CliError> {
+        let mut readers = Vec::new();
+        for (dir, _) in &ordered {
+            let path = dir.join("results.csv");
+            readers.push(
+                csv::Reader::from_path(&path)
+                    .with_context(|| format!("{}: cannot read", path.display()))?,
+            );
         }
+        let mut writer = csv::Writer::from_path(&results_tmp)
+            .with_context(|| format!("{}: cannot create", results_tmp.display()))?;
         writer
-            .write_byte_record(&record)
+            .write_record(sweep.header())
             .context("write results.csv")?;
+        let mut record = csv::ByteRecord::new();
+        let n = reference.shards;
+        for i in 0..reference.samples {
+            let (dir, _) = &ordered[i % n];
+            let got = readers[i % n]
+                .read_byte_record(&mut record)
+                .with_context(|| format!("{}: read results.csv", dir.display()))?;
+            if !got {
+                return Err(CliError::Other(anyhow::anyhow!(
+                    "{}: results.csv ended while merging (changed since it was checked?)",
+                    dir.display()
+                )));
+            }
+            writer
+                .write_byte_record(&record)
+                .context("write results.csv")?;
+        }
+        writer.flush().context("flush results.csv")?;
+        drop(writer);
+        write_timings(&ordered, &timings_tmp, reference.samples)?;
+        std::fs::rename(&timings_tmp, out.join("timings.csv"))
+            .with_context(|| format!("{}: cannot write timings.csv", out.display()))?;
+        std::fs::rename(&results_tmp, &results)
+            .with_context(|| format!("{}: cannot write", results.display()))?;
+        Ok(())
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&results_tmp);
+        let _ = std::fs::remove_file(&timings_tmp);
+        return Err(e);
     }
-    writer.flush().context("flush results.csv")?;
-    write_timings(&ordered, out, reference.samples)?;
+    let n = reference.shards;
     Manifest::new(&sweep, Shard::WHOLE).write(out)?;
     let summary = finish(&sweep, out, no_plots)?;
     Ok(MergeReport {
@@ -315,7 +277,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, no_plots: bool) -> Result<MergeReport
 /// resume). A shard without one adds nothing: wall times are not results.
 fn write_timings(
     shards: &[(&PathBuf, Manifest)],
-    out: &Path,
+    path: &Path,
     samples: usize,
 ) -> Result<(), CliError> {
     let mut times: BTreeMap<usize, String> = BTreeMap::new();
@@ -333,9 +295,8 @@ fn write_timings(
             }
         }
     }
-    let path = out.join("timings.csv");
     let mut file = std::io::BufWriter::new(
-        std::fs::File::create(&path)
+        std::fs::File::create(path)
             .with_context(|| format!("{}: cannot create", path.display()))?,
     );
     writeln!(file, "sample,wall_time [s]").context("write timings.csv")?;

@@ -52,7 +52,6 @@ pub use summary::{finish, summarise, Table};
 
 use crate::cli::{SweepArgs, SweepMergeArgs};
 use crate::error::CliError;
-use std::path::PathBuf;
 
 /// Worker threads: `--jobs`, else `SLURM_CPUS_PER_TASK` when set, else all cores (0).
 fn jobs(given: Option<usize>) -> Result<usize, CliError> {
@@ -82,14 +81,26 @@ pub fn sweep_command(args: &SweepArgs) -> Result<(), CliError> {
     let jobs = jobs(args.jobs)?;
     let sweep = Sweep::read(&args.file)?;
     sweep.check_size(args.max_samples.unwrap_or(DEFAULT_MAX_SAMPLES))?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let dir = PathBuf::from("handover-out").join(&sweep.name);
-        if shard == Shard::WHOLE {
-            dir
-        } else {
-            dir.join(format!("shard-{}-of-{}", shard.index, shard.count))
+    let out = match &args.out {
+        Some(out) => out.clone(),
+        None => {
+            // The sweep's name, checked to be a plain directory name, as a run's is.
+            let dir = crate::run::default_out(&sweep.name).map_err(|e| match e {
+                CliError::BadInput(lines) => CliError::BadInput(
+                    lines
+                        .into_iter()
+                        .map(|l| format!("{}: {l}", args.file.display()))
+                        .collect(),
+                ),
+                other => other,
+            })?;
+            if shard == Shard::WHOLE {
+                dir
+            } else {
+                dir.join(format!("shard-{}-of-{}", shard.index, shard.count))
+            }
         }
-    });
+    };
     let options = SweepOptions {
         out: out.clone(),
         jobs,

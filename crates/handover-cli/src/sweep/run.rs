@@ -1,8 +1,8 @@
 //! Running a sweep, or one shard of it: each sample a full simulation, in parallel, streamed to
 //! `results.csv` in sample order and flushed after each batch of runs in flight; resumable.
 
-use super::sample::{Sweep, HASH_COLUMN};
-use super::shard::{Manifest, Shard};
+use super::sample::Sweep;
+use super::shard::{among_first, check_rows, Manifest, Shard};
 use super::summary::finish;
 use crate::error::CliError;
 use crate::load::load;
@@ -12,7 +12,7 @@ use handover::sim::{NoObserver, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::fs::OpenOptions;
-use std::io::{BufReader, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -108,83 +108,75 @@ fn cannot_resume(path: &Path, message: impl std::fmt::Display) -> CliError {
     ))
 }
 
-/// How many complete rows `results.csv` already holds for `shard` of `sweep`, after cutting a
-/// partial last line; refuses a file of another sweep or shard, or with more rows than the
-/// shard's samples.
-fn completed_rows(path: &Path, sweep: &Sweep, shard: Shard) -> Result<usize, CliError> {
-    let header = sweep.header();
+/// How many complete rows `results.csv` already holds for `shard` of `sweep`; refuses a file of
+/// another sweep or shard, or with more rows than the shard's samples. The file is changed only
+/// once it has passed: then a partial last line is cut, and `timings.csv` keeps only the times
+/// of the rows kept. A file without one complete line (cut while writing its header) is started
+/// afresh (0 rows).
+fn completed_rows(
+    path: &Path,
+    timings: &Path,
+    sweep: &Sweep,
+    shard: Shard,
+) -> Result<usize, CliError> {
     let owned = shard.owned(sweep.count);
     let mut file = OpenOptions::new()
         .read(true)
         .write(true)
         .open(path)
         .with_context(|| format!("{}: cannot open to resume", path.display()))?;
-    let mut text = String::new();
-    file.read_to_string(&mut text)
+    let mut text = Vec::new();
+    file.read_to_end(&mut text)
         .with_context(|| format!("{}: cannot read", path.display()))?;
-    let keep = text.rfind('\n').map_or(0, |p| p + 1);
+    let keep = text.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+    if keep == 0 {
+        return Ok(0);
+    }
+    let rows =
+        check_rows(&text[..keep], &sweep.header(), &sweep.hash, shard, owned).map_err(|e| {
+            let e = if e.starts_with("it holds more rows") {
+                format!("{e} of {}", what(sweep, shard))
+            } else if e.contains("of another sweep") {
+                format!(
+                    "{e}: the sweep file or its base scenario changed ({} is now sweep {})",
+                    sweep.file.display(),
+                    sweep.name
+                )
+            } else {
+                e
+            };
+            cannot_resume(path, e)
+        })?;
     if keep < text.len() {
         file.set_len(keep as u64)
             .with_context(|| format!("{}: cannot cut its partial last line", path.display()))?;
     }
-    file.seek(SeekFrom::Start(0)).context("seek")?;
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .from_reader(BufReader::new(&file).take(keep as u64));
-    let found: Vec<String> = reader
-        .headers()
-        .map_err(|e| cannot_resume(path, e))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    if found != header {
-        return Err(cannot_resume(
-            path,
-            format!(
-                "its columns are not this sweep's (expected {})",
-                header.join(",")
-            ),
-        ));
+    keep_timings(timings, shard, rows)?;
+    Ok(rows)
+}
+
+/// Rewrites `timings.csv` with only the times of the first `rows` samples of `shard` (the last
+/// time of each), so that a resume appends no sample twice.
+fn keep_timings(path: &Path, shard: Shard, rows: usize) -> Result<(), CliError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let mut times = std::collections::BTreeMap::new();
+    for line in text.lines().skip(1) {
+        if let Some((sample, wall)) = line.split_once(',') {
+            if let Ok(i) = sample.parse::<usize>() {
+                if among_first(shard, rows, i) {
+                    times.insert(i, wall.to_owned());
+                }
+            }
+        }
     }
-    let hash_col = header.len() - 1;
-    let mut n = 0usize;
-    for record in reader.records() {
-        let record = record.map_err(|e| cannot_resume(path, e))?;
-        if n >= owned {
-            return Err(cannot_resume(
-                path,
-                format!(
-                    "it holds more rows than the {owned} samples of {}",
-                    what(sweep, shard)
-                ),
-            ));
-        }
-        let row_hash = record.get(hash_col).unwrap_or("");
-        if row_hash != sweep.hash {
-            return Err(cannot_resume(
-                path,
-                format!(
-                    "row {} is of another sweep ({HASH_COLUMN} {row_hash}; {} is now {}): the sweep file or its base scenario changed",
-                    n + 1,
-                    sweep.file.display(),
-                    sweep.hash
-                ),
-            ));
-        }
-        let expected = shard.sample(n);
-        if record.get(0) != Some(expected.to_string().as_str()) {
-            return Err(cannot_resume(
-                path,
-                format!(
-                    "row {} is sample {}, expected {expected}",
-                    n + 1,
-                    record.get(0).unwrap_or("")
-                ),
-            ));
-        }
-        n += 1;
+    let mut kept = String::from("sample,wall_time [s]\n");
+    for (i, wall) in times {
+        kept.push_str(&format!("{i},{wall}\n"));
     }
-    Ok(n)
+    std::fs::write(path, kept).with_context(|| format!("{}: cannot rewrite", path.display()))?;
+    Ok(())
 }
 
 /// `sweep NAME` or `shard K/N of sweep NAME`.
@@ -279,12 +271,13 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
                 ));
             }
         }
-        completed_rows(&results, sweep, shard)?
+        completed_rows(&results, &timings, sweep, shard)?
     } else {
         0
     };
     Manifest::new(sweep, shard).write(&options.out)?;
     if done == 0 {
+        super::summary::remove_derived_outputs(&options.out)?;
         let mut w = csv::Writer::from_path(&results)
             .with_context(|| format!("{}: cannot create", results.display()))?;
         w.write_record(sweep.header()).context("write header")?;

@@ -36,12 +36,17 @@ impl Axis {
         match self {
             Axis::Values(v) => v[k].clone(),
             Axis::Range(r) => {
-                let s = if r.count == 1 {
-                    0.0
+                // The ends exactly; between them the weighted mean of the ends, which gives the
+                // nearest double to the decimal step more often than from + k·step.
+                let last = r.count.saturating_sub(1);
+                let v = if k == 0 {
+                    r.from
+                } else if k >= last {
+                    r.to
                 } else {
-                    k as f64 / (r.count - 1) as f64
+                    (r.from * (last - k) as f64 + r.to * k as f64) / last as f64
                 };
-                toml::Value::Float(r.from + s * (r.to - r.from))
+                toml::Value::Float(v)
             }
         }
     }

@@ -80,7 +80,7 @@ pub struct Range {
     pub from: f64,
     /// Last value.
     pub to: f64,
-    /// How many (≥ 1; 1 gives `from`).
+    /// How many (≥ 2, or 1 when `from` = `to`).
     pub count: usize,
 }
 
@@ -181,6 +181,13 @@ impl SweepSpec {
             }
         }
         if let Some(m) = &self.map {
+            if m.x == m.y {
+                problems.push(format!(
+                    "{}: map: x = y = `{}`: expected two different varied keys",
+                    file.display(),
+                    m.x
+                ));
+            }
             for k in [&m.x, &m.y] {
                 if !self.vary.iter().any(|v| &v.key == k) {
                     let keys: Vec<&str> = self.vary.iter().map(|v| v.key.as_str()).collect();
@@ -226,6 +233,12 @@ impl Vary {
             (None, Some(r)) => {
                 if r.count == 0 {
                     Err("range.count = 0: expected a whole number ≥ 1".into())
+                } else if r.count == 1 && r.from != r.to {
+                    Err(format!(
+                        "range = {{ from = {}, to = {}, count = 1 }}: one value cannot span two ends; expected count ≥ 2, or from = to",
+                        short(r.from),
+                        short(r.to)
+                    ))
                 } else if !r.from.is_finite() || !r.to.is_finite() {
                     Err(format!(
                         "range = {{ from = {}, to = {} }}: expected finite numbers",

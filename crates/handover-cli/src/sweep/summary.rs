@@ -8,11 +8,34 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
 
+/// Removes from `out` what [`finish`] derives from `results.csv` — `summary.txt`, `report.html`
+/// and the maps (`map-outcome*`, `map-value*`, PNG and SVG) — so that a sweep run again (with
+/// `--no-plots`, or with fewer combinations) leaves none of an earlier sweep's beside its
+/// results. Nothing else is touched.
+pub fn remove_derived_outputs(out: &Path) -> Result<(), CliError> {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let map = (name.starts_with("map-outcome") || name.starts_with("map-value"))
+            && (name.ends_with(".png") || name.ends_with(".svg"));
+        if (map || name == "summary.txt" || name == "report.html") && entry.path().is_file() {
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("{}: cannot remove", entry.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// Writes every output a sweep derives from its `results.csv` in `out` (complete, in sample
-/// order): `summary.txt`, and, unless `no_plots`, the maps. Both `handover sweep` and
+/// order), after removing those of an earlier sweep: `summary.txt`, and, unless `no_plots`, the
+/// maps and `report.html`. Both `handover sweep` and
 /// `handover sweep-merge` end here, so an output added here is written by both. Returns the
 /// summary's text.
 pub fn finish(sweep: &Sweep, out: &Path, no_plots: bool) -> Result<String, CliError> {
+    remove_derived_outputs(out)?;
     let results = out.join("results.csv");
     let mut wanted: Vec<&str> = sweep.keys.iter().map(String::as_str).collect();
     wanted.push("outcome");
