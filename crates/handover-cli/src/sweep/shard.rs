@@ -243,6 +243,65 @@ impl Manifest {
     }
 }
 
+/// Checks the complete lines `text` of a shard's `results.csv` against its sweep: the sweep's
+/// `header`, then one row per owned sample in order (at most `owned`), each carrying `hash`.
+/// Returns how many rows there are; the error says what is wrong, without the file's name. Both
+/// a resume and a merge check a shard's rows with this.
+pub fn check_rows(
+    text: &[u8],
+    header: &[String],
+    hash: &str,
+    shard: Shard,
+    owned: usize,
+) -> Result<usize, String> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(text);
+    let found: Vec<String> = reader
+        .headers()
+        .map_err(|e| format!("it is damaged: {e}"))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if found != header {
+        return Err(format!(
+            "its columns are not this sweep's (expected {})",
+            header.join(",")
+        ));
+    }
+    let hash_col = header.len() - 1;
+    let mut n = 0usize;
+    for record in reader.records() {
+        let record = record.map_err(|e| format!("it is damaged: {e}"))?;
+        if n >= owned {
+            return Err(format!("it holds more rows than the {owned} samples"));
+        }
+        let row_hash = record.get(hash_col).unwrap_or("");
+        if row_hash != hash {
+            return Err(format!(
+                "row {} is of another sweep (sweep_hash {row_hash}, expected {hash})",
+                n + 1
+            ));
+        }
+        let expected = shard.sample(n);
+        if record.get(0) != Some(expected.to_string().as_str()) {
+            return Err(format!(
+                "row {} is sample {}, expected {expected}",
+                n + 1,
+                record.get(0).unwrap_or("")
+            ));
+        }
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// Whether sample `i` is among the first `rows` samples of `shard`.
+pub fn among_first(shard: Shard, rows: usize, i: usize) -> bool {
+    let first = shard.index - 1;
+    i >= first && (i - first) % shard.count == 0 && (i - first) / shard.count < rows
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -310,63 +369,4 @@ mod tests {
         ]));
         assert!(outside.unwrap_err().contains("one range"));
     }
-}
-
-/// Checks the complete lines `text` of a shard's `results.csv` against its sweep: the sweep's
-/// `header`, then one row per owned sample in order (at most `owned`), each carrying `hash`.
-/// Returns how many rows there are; the error says what is wrong, without the file's name. Both
-/// a resume and a merge check a shard's rows with this.
-pub fn check_rows(
-    text: &[u8],
-    header: &[String],
-    hash: &str,
-    shard: Shard,
-    owned: usize,
-) -> Result<usize, String> {
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .from_reader(text);
-    let found: Vec<String> = reader
-        .headers()
-        .map_err(|e| format!("it is damaged: {e}"))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    if found != header {
-        return Err(format!(
-            "its columns are not this sweep's (expected {})",
-            header.join(",")
-        ));
-    }
-    let hash_col = header.len() - 1;
-    let mut n = 0usize;
-    for record in reader.records() {
-        let record = record.map_err(|e| format!("it is damaged: {e}"))?;
-        if n >= owned {
-            return Err(format!("it holds more rows than the {owned} samples"));
-        }
-        let row_hash = record.get(hash_col).unwrap_or("");
-        if row_hash != hash {
-            return Err(format!(
-                "row {} is of another sweep (sweep_hash {row_hash}, expected {hash})",
-                n + 1
-            ));
-        }
-        let expected = shard.sample(n);
-        if record.get(0) != Some(expected.to_string().as_str()) {
-            return Err(format!(
-                "row {} is sample {}, expected {expected}",
-                n + 1,
-                record.get(0).unwrap_or("")
-            ));
-        }
-        n += 1;
-    }
-    Ok(n)
-}
-
-/// Whether sample `i` is among the first `rows` samples of `shard`.
-pub fn among_first(shard: Shard, rows: usize, i: usize) -> bool {
-    let first = shard.index - 1;
-    i >= first && (i - first) % shard.count == 0 && (i - first) / shard.count < rows
 }
