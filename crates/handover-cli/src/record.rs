@@ -3,7 +3,7 @@
 
 use handover::analysis;
 use handover::control::HandMode;
-use handover::model::{Model, FINGERS};
+use handover::model::FINGERS;
 use handover::sim::{Event, Observer, Sample};
 use handover::state::ContactMode;
 use indicatif::ProgressBar;
@@ -51,7 +51,7 @@ pub struct Row {
     pub modes: [ContactMode; FINGERS],
     /// Giver (fingers 1, 2) and receiver (fingers 3, 4).
     pub hands: [HandRow; 2],
-    /// Lyapunov function V of eq. (24) (analysis::lyapunov) [J].
+    /// Lyapunov function V of eq. (24) (analysis::lyapunov_at) [J].
     pub lyapunov: f64,
     /// ∫ Σ u_i·q̇_i dt [J].
     pub actuator_work: f64,
@@ -63,7 +63,7 @@ pub struct Row {
 
 impl Row {
     /// The row of a sample.
-    pub fn of(model: &Model, s: &Sample) -> Row {
+    pub fn of(s: &Sample) -> Row {
         let state = s.state;
         let e = s.evaluation;
         let angles = analysis::force_angles(e, state);
@@ -97,7 +97,7 @@ impl Row {
             }),
             modes: state.modes,
             hands: [hand(0), hand(1)],
-            lyapunov: analysis::lyapunov(model, state, s.hands),
+            lyapunov: analysis::lyapunov_at(s),
             actuator_work: s.actuator_work,
             friction_loss: s.friction_loss,
             damping_loss: s.damping_loss,
@@ -107,7 +107,6 @@ impl Row {
 
 /// Keeps the rows and events of a run.
 pub struct Recorder {
-    model: Model,
     /// Every recorded instant, in order.
     pub rows: Vec<Row>,
     /// Every event, in order.
@@ -116,11 +115,9 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// A recorder for a simulation of `model`, moving `progress` (its position in ms of
-    /// simulated time).
-    pub fn new(model: Model, progress: ProgressBar) -> Self {
+    /// A recorder moving `progress` (its position in ms of simulated time).
+    pub fn new(progress: ProgressBar) -> Self {
         Recorder {
-            model,
             rows: Vec::new(),
             events: Vec::new(),
             progress,
@@ -130,7 +127,7 @@ impl Recorder {
 
 impl Observer for Recorder {
     fn sample(&mut self, sample: &Sample) {
-        self.rows.push(Row::of(&self.model, sample));
+        self.rows.push(Row::of(sample));
         self.progress
             .set_position((sample.state.time * 1e3).max(0.0) as u64);
     }

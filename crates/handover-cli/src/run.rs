@@ -84,7 +84,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     // outputs look complete).
     crate::output::remove_earlier_outputs(&dir)?;
     let progress = progress_bar(scenario.timeline.end);
-    let mut recorder = Recorder::new(sim.model, progress.clone());
+    let mut recorder = Recorder::new(progress.clone());
     let clock = Instant::now();
     let report = sim.run(&mut recorder);
     let wall_time = clock.elapsed().as_secs_f64();

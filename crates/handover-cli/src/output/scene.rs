@@ -216,7 +216,7 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.timeline.end = end;
         let mut sim = scenario.build().unwrap();
-        let mut recorder = Recorder::new(sim.model, indicatif::ProgressBar::hidden());
+        let mut recorder = Recorder::new(indicatif::ProgressBar::hidden());
         let _ = sim.run(&mut recorder);
         (sim.model, recorder.rows, recorder.events)
     }

@@ -1,9 +1,10 @@
 //! The Lyapunov function V of eq. (24) and its balance along a run, dV/dt = −W − (friction
 //! power) (eq. 25).
 
-use crate::control::{GraspController, HandMode, LoadLaw};
+use crate::control::{ControlOutput, GraspController, HandMode, LoadLaw};
 use crate::dynamics;
-use crate::model::{Hand, Model};
+use crate::model::{Hand, Model, FINGERS};
+use crate::sim::Sample;
 use crate::state::State;
 
 /// The Lyapunov function (24), generalised to any set of hands with constant set points:
@@ -16,13 +17,50 @@ use crate::state::State;
 /// An opening hand contributes its task-space springs; an idle hand's fingers their gravity.
 /// Along a constant-parameter phase dV/dt = −W − (friction power) (eq. 25).
 pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f64 {
-    let mut v = dynamics::kinetic_energy(model, state)
-        + model.object.mass * model.gravity * state.object_position().y;
+    let outputs = [
+        hands[0].update(&state.hand_measurement(Hand::Giver)),
+        hands[1].update(&state.hand_measurement(Hand::Receiver)),
+    ];
+    lyapunov_terms(
+        model,
+        state,
+        hands,
+        dynamics::kinetic_energy(model, state),
+        &outputs,
+    )
+}
+
+/// [`lyapunov`] at a recorded instant, from what the simulation evaluated there: the kinetic
+/// energy from the evaluation's mass matrices and the set points, estimates and fingertips from
+/// the controllers' outputs (no kinematics, mass matrix or controller computed again).
+pub fn lyapunov_at(sample: &Sample) -> f64 {
+    let state = sample.state;
+    let e = sample.evaluation;
+    let mut kinetic = 0.0;
+    for i in 0..FINGERS {
+        let qd = state.joint_rates(i);
+        kinetic += 0.5 * qd.dot(&(e.finger_dynamics[i].mass * qd));
+    }
+    let o = &sample.model.object;
+    kinetic += 0.5 * o.mass * state.object_velocity().norm_squared()
+        + 0.5 * o.inertia * state.object_angular_velocity().powi(2);
+    lyapunov_terms(sample.model, state, sample.hands, kinetic, sample.control)
+}
+
+/// V from the kinetic energy and the two hands' controller outputs at `state`.
+fn lyapunov_terms(
+    model: &Model,
+    state: &State,
+    hands: &[GraspController; 2],
+    kinetic: f64,
+    outputs: &[ControlOutput; 2],
+) -> f64 {
+    let mut v = kinetic + model.object.mass * model.gravity * state.object_position().y;
     for which in Hand::ALL {
         let hand = &hands[which.index()];
-        let m = state.hand_measurement(which);
+        let out = &outputs[which.index()];
         let fingers = which.fingers();
-        let tips = [0, 1].map(|k| hand.fingers[k].tip_position(&m.angles[k]));
+        let tips = out.tips;
         match hand.mode {
             HandMode::Idle => {
                 for i in fingers {
@@ -33,7 +71,6 @@ pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f
                 }
             }
             HandMode::Grasp => {
-                let out = hand.update(&m);
                 let r = hand.fingers[0].tip_radius;
                 for n in out.tangential_estimates {
                     v += 0.5 * hand.gains.tangential_gain * n * n;
@@ -53,7 +90,7 @@ pub fn lyapunov(model: &Model, state: &State, hands: &[GraspController; 2]) -> f
                 let o = &hand.opening;
                 for k in 0..2 {
                     v += 0.5 * o.stiffness * (targets[k] - tips[k]).norm_squared();
-                    let phi = crate::model::Finger::orientation(&m.angles[k]);
+                    let phi = crate::model::Finger::orientation(&state.joint_angles(fingers[k]));
                     v += 0.5 * o.orientation_stiffness * (phi - orientations[k]).powi(2);
                 }
             }

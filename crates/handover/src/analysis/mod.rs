@@ -9,5 +9,5 @@ pub mod metrics;
 
 pub use check::{equilibrium_check, max_speed, settle, CheckError, CheckStage};
 pub use equilibrium::{closed_loop_evaluation, one_hand_relations, two_hand_relations, Relation};
-pub use lyapunov::lyapunov;
+pub use lyapunov::{lyapunov, lyapunov_at};
 pub use metrics::{first_event, force_angles, outcome, Outcome, RunMetrics};

@@ -56,6 +56,8 @@ struct Workspace {
     /// The closed-loop evaluation of the integrator's stages (kept across steps: a locked
     /// finger's kinematics are computed once).
     closed_loop: ClosedLoop,
+    /// The closed-loop evaluation of the recorded instants.
+    record: ClosedLoop,
     /// The integrator's tolerance, from the options at the start of the segment.
     tolerance: Tolerance<N>,
 }
@@ -91,6 +93,7 @@ impl Simulation {
             model,
             workspace: Workspace {
                 closed_loop: ClosedLoop::zeroed(),
+                record: ClosedLoop::zeroed(),
                 tolerance: options.tolerance(),
             },
             options,

@@ -93,7 +93,8 @@ pub(super) fn samples(
             }
             None => (d.state, d.quadrature),
         };
-        let s = ClosedLoop::at(&sim.model, &d.hands, &state)?;
+        let s = &mut sim.workspace.record;
+        s.evaluate(&sim.model, &d.hands, &state)?;
         obs.sample(&Sample {
             model: &sim.model,
             state: &state,
