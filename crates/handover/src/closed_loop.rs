@@ -117,7 +117,8 @@ impl ClosedLoop {
             self.control[1].torques[1],
         ];
         dynamics::solve_into(model, state, &self.torques, &mut self.evaluation)?;
-        self.damping_power = hands[0].damping_power(&m[0]) + hands[1].damping_power(&m[1]);
+        self.damping_power = hands[0].damping_power_from(&m[0], &self.control[0].tip_velocities)
+            + hands[1].damping_power_from(&m[1], &self.control[1].tip_velocities);
         Ok(())
     }
 

@@ -438,15 +438,30 @@ impl GraspController {
     /// Power dissipated by the controller's damping: W = k_v Σ ‖q̇_i‖² of eq. (25), plus the
     /// task-space damping while opening [W].
     pub fn damping_power(&self, m: &HandMeasurement) -> f64 {
+        let tip_velocities = match self.mode {
+            HandMode::Open { .. } => {
+                [0, 1].map(|k| self.fingers[k].tip_jacobian(&m.angles[k]) * m.rates[k])
+            }
+            _ => [Vector2::zeros(); 2],
+        };
+        self.damping_power_from(m, &tip_velocities)
+    }
+
+    /// [`damping_power`](Self::damping_power) from the fingertip velocities ṗ_t = J_v q̇ of this
+    /// hand's finger models at `m` (those of its [`ControlOutput`]) [W].
+    pub fn damping_power_from(
+        &self,
+        m: &HandMeasurement,
+        tip_velocities: &[Vector2<f64>; 2],
+    ) -> f64 {
         let joints = self.gains.damping * (m.rates[0].norm_squared() + m.rates[1].norm_squared());
         match self.mode {
             HandMode::Idle => 0.0,
             HandMode::Grasp => joints,
             HandMode::Open { .. } => {
-                let tip_speed = |k: usize| {
-                    (self.fingers[k].tip_jacobian(&m.angles[k]) * m.rates[k]).norm_squared()
-                };
-                joints + self.opening.damping * (tip_speed(0) + tip_speed(1))
+                joints
+                    + self.opening.damping
+                        * (tip_velocities[0].norm_squared() + tip_velocities[1].norm_squared())
             }
         }
     }

@@ -254,21 +254,32 @@ fn solve_schur(
     rhs: &SVector<f64, SLOTS>,
     time: f64,
 ) -> Result<SVector<f64, SLOTS>, DynamicsError> {
-    let mut a = schur.matrix;
-    let mut b = [0.0f64; SLOTS];
+    // The active slots, compacted: the inactive ones are identity rows and columns with a zero
+    // right side, which add exact zeros to every operation below.
+    let mut slot = [0usize; SLOTS];
+    let mut n = 0;
     let mut scale = 0.0f64;
     for k in 0..SLOTS {
         if schur.active[k] {
-            b[k] = rhs[k];
-            scale = scale.max(a[k][k].abs());
+            slot[n] = k;
+            n += 1;
+            scale = scale.max(schur.matrix[k][k].abs());
         }
+    }
+    let mut a = [[0.0f64; SLOTS]; SLOTS];
+    let mut b = [0.0f64; SLOTS];
+    for r in 0..n {
+        for c in 0..n {
+            a[r][c] = schur.matrix[slot[r]][slot[c]];
+        }
+        b[r] = rhs[slot[r]];
     }
     let singular = DynamicsError::SingularConstraintSystem { time };
     let tiny = 1e-13 * scale;
     let mut x = [0.0f64; SLOTS];
     if schur.symmetric {
         // a ← L (lower triangle), S = L Lᵀ.
-        for j in 0..SLOTS {
+        for j in 0..n {
             let mut d = a[j][j];
             for k in 0..j {
                 d -= a[j][k] * a[j][k];
@@ -279,7 +290,7 @@ fn solve_schur(
             let l = d.sqrt();
             a[j][j] = l;
             let inv = 1.0 / l;
-            for i in j + 1..SLOTS {
+            for i in j + 1..n {
                 let mut v = a[i][j];
                 for k in 0..j {
                     v -= a[i][k] * a[j][k];
@@ -287,24 +298,24 @@ fn solve_schur(
                 a[i][j] = v * inv;
             }
         }
-        for i in 0..SLOTS {
+        for i in 0..n {
             let mut v = b[i];
             for k in 0..i {
                 v -= a[i][k] * b[k];
             }
             b[i] = v / a[i][i];
         }
-        for i in (0..SLOTS).rev() {
+        for i in (0..n).rev() {
             let mut v = b[i];
-            for k in i + 1..SLOTS {
+            for k in i + 1..n {
                 v -= a[k][i] * x[k];
             }
             x[i] = v / a[i][i];
         }
     } else {
-        for col in 0..SLOTS {
+        for col in 0..n {
             let mut p = col;
-            for r in col + 1..SLOTS {
+            for r in col + 1..n {
                 if a[r][col].abs() > a[p][col].abs() {
                     p = r;
                 }
@@ -315,30 +326,28 @@ fn solve_schur(
             a.swap(col, p);
             b.swap(col, p);
             let inv = 1.0 / a[col][col];
-            for r in col + 1..SLOTS {
+            for r in col + 1..n {
                 let f = a[r][col] * inv;
-                for c in col..SLOTS {
+                for c in col..n {
                     a[r][c] -= f * a[col][c];
                 }
                 b[r] -= f * b[col];
             }
         }
-        for r in (0..SLOTS).rev() {
+        for r in (0..n).rev() {
             let mut v = b[r];
-            for c in r + 1..SLOTS {
+            for c in r + 1..n {
                 v -= a[r][c] * x[c];
             }
             x[r] = v / a[r][r];
         }
     }
     let mut sol = SVector::<f64, SLOTS>::zeros();
-    for k in 0..SLOTS {
-        if !x[k].is_finite() {
+    for r in 0..n {
+        if !x[r].is_finite() {
             return Err(singular);
         }
-        if schur.active[k] {
-            sol[k] = x[k];
-        }
+        sol[slot[r]] = x[r];
     }
     Ok(sol)
 }
