@@ -26,6 +26,7 @@ use crate::record::Row;
 use crate::summary::Summary;
 use anyhow::Context;
 use handover::sim::Event;
+use rayon::prelude::*;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -41,8 +42,8 @@ pub struct RunRecord<'a> {
     pub events: &'a [Event],
 }
 
-/// One output file.
-pub trait Output {
+/// One output file (shared by the threads that write the outputs in parallel).
+pub trait Output: Sync {
     /// The file's name in the output directory.
     fn file_name(&self) -> String;
     /// Writes the file at `path` (a temporary name with the same extension, renamed afterwards).
@@ -164,14 +165,20 @@ fn write_isolated(dir: &Path, output: &dyn Output, run: &RunRecord) -> Result<()
     })
 }
 
-/// Writes every output of `files` into `dir`, each on its own: one that fails (an error, or a
+/// Writes every output of `files` into `dir`, each on its own and in parallel: one that fails (an error, or a
 /// panic inside a plotting library) is reported on stderr and costs none of the others. Then
 /// writes `summary.json` last, with the failures in its `failed_outputs`, so that the
 /// summary, the event log and the trajectory are written whatever happens to the plots.
 pub fn write_outputs(dir: &Path, files: &[Box<dyn Output>], run: &RunRecord) -> WrittenOutputs {
     let mut report = WrittenOutputs::default();
-    for output in files {
-        match write_isolated(dir, output.as_ref(), run) {
+    // Written in parallel (the plots, the page and the trajectory take about as long), reported
+    // in order.
+    let results: Vec<_> = files
+        .par_iter()
+        .map(|output| write_isolated(dir, output.as_ref(), run))
+        .collect();
+    for (output, result) in files.iter().zip(results) {
+        match result {
             Ok(()) => report.written.push(output.file_name()),
             Err(failed) => {
                 eprintln!("error: {}", failed.error);
