@@ -255,42 +255,70 @@ fn solve_schur(
     time: f64,
 ) -> Result<SVector<f64, SLOTS>, DynamicsError> {
     // The active slots, compacted: the inactive ones are identity rows and columns with a zero
-    // right side, which add exact zeros to every operation below.
+    // right side, which add exact zeros to every operation of the full solve.
     let mut slot = [0usize; SLOTS];
     let mut n = 0;
-    let mut scale = 0.0f64;
     for k in 0..SLOTS {
         if schur.active[k] {
             slot[n] = k;
             n += 1;
-            scale = scale.max(schur.matrix[k][k].abs());
         }
     }
-    let mut a = [[0.0f64; SLOTS]; SLOTS];
-    let mut b = [0.0f64; SLOTS];
+    let x = match n {
+        0 => Some([0.0; SLOTS]),
+        1 => solve_active::<1>(schur, &slot, rhs),
+        2 => solve_active::<2>(schur, &slot, rhs),
+        3 => solve_active::<3>(schur, &slot, rhs),
+        4 => solve_active::<4>(schur, &slot, rhs),
+        5 => solve_active::<5>(schur, &slot, rhs),
+        6 => solve_active::<6>(schur, &slot, rhs),
+        7 => solve_active::<7>(schur, &slot, rhs),
+        _ => solve_active::<SLOTS>(schur, &slot, rhs),
+    }
+    .ok_or(DynamicsError::SingularConstraintSystem { time })?;
+    let mut sol = SVector::<f64, SLOTS>::zeros();
     for r in 0..n {
-        for c in 0..n {
-            a[r][c] = schur.matrix[slot[r]][slot[c]];
-        }
-        b[r] = rhs[slot[r]];
+        sol[slot[r]] = x[r];
     }
-    let singular = DynamicsError::SingularConstraintSystem { time };
+    Ok(sol)
+}
+
+/// The solve of [`solve_schur`] over its `M` active slots `slot[..M]` (their Λ, by position),
+/// or None when a pivot vanishes or Λ is not finite.
+#[inline]
+fn solve_active<const M: usize>(
+    schur: &Schur,
+    slot: &[usize; SLOTS],
+    rhs: &SVector<f64, SLOTS>,
+) -> Option<[f64; SLOTS]> {
+    let mut a = [[0.0f64; M]; M];
+    let mut b = [0.0f64; M];
+    let mut scale = 0.0f64;
+    // Every slot active: the slots in order (known at compile time).
+    let at = |r: usize| if M == SLOTS { r } else { slot[r] };
+    for r in 0..M {
+        for c in 0..M {
+            a[r][c] = schur.matrix[at(r)][at(c)];
+        }
+        b[r] = rhs[at(r)];
+        scale = scale.max(a[r][r].abs());
+    }
     let tiny = 1e-13 * scale;
     let mut x = [0.0f64; SLOTS];
     if schur.symmetric {
         // a ← L (lower triangle), S = L Lᵀ.
-        for j in 0..n {
+        for j in 0..M {
             let mut d = a[j][j];
             for k in 0..j {
                 d -= a[j][k] * a[j][k];
             }
             if d.is_nan() || d <= tiny {
-                return Err(singular);
+                return None;
             }
             let l = d.sqrt();
             a[j][j] = l;
             let inv = 1.0 / l;
-            for i in j + 1..n {
+            for i in j + 1..M {
                 let mut v = a[i][j];
                 for k in 0..j {
                     v -= a[i][k] * a[j][k];
@@ -298,58 +326,51 @@ fn solve_schur(
                 a[i][j] = v * inv;
             }
         }
-        for i in 0..n {
+        for i in 0..M {
             let mut v = b[i];
             for k in 0..i {
                 v -= a[i][k] * b[k];
             }
             b[i] = v / a[i][i];
         }
-        for i in (0..n).rev() {
+        for i in (0..M).rev() {
             let mut v = b[i];
-            for k in i + 1..n {
+            for k in i + 1..M {
                 v -= a[k][i] * x[k];
             }
             x[i] = v / a[i][i];
         }
     } else {
-        for col in 0..n {
+        for col in 0..M {
             let mut p = col;
-            for r in col + 1..n {
+            for r in col + 1..M {
                 if a[r][col].abs() > a[p][col].abs() {
                     p = r;
                 }
             }
             if a[p][col].is_nan() || a[p][col].abs() <= tiny {
-                return Err(singular);
+                return None;
             }
             a.swap(col, p);
             b.swap(col, p);
             let inv = 1.0 / a[col][col];
-            for r in col + 1..n {
+            for r in col + 1..M {
                 let f = a[r][col] * inv;
-                for c in col..n {
+                for c in col..M {
                     a[r][c] -= f * a[col][c];
                 }
                 b[r] -= f * b[col];
             }
         }
-        for r in (0..n).rev() {
+        for r in (0..M).rev() {
             let mut v = b[r];
-            for c in r + 1..n {
+            for c in r + 1..M {
                 v -= a[r][c] * x[c];
             }
             x[r] = v / a[r][r];
         }
     }
-    let mut sol = SVector::<f64, SLOTS>::zeros();
-    for r in 0..n {
-        if !x[r].is_finite() {
-            return Err(singular);
-        }
-        sol[slot[r]] = x[r];
-    }
-    Ok(sol)
+    x[..M].iter().all(|v| v.is_finite()).then_some(x)
 }
 
 /// Applies Δẋ = −M_s⁻¹ Σ_l c_l Λ_l to `target` (finger parts for unlocked fingers only).
