@@ -1,14 +1,14 @@
 //! Benchmarks of the simulator's hot paths, on the paper's four-finger grasp (Table II placements
 //! at the default object pose, both hands holding):
 //!
-//! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 1 µs), and
+//! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 0.45 µs), and
 //!   `grasp/evaluate_into` the same written into a reused `Evaluation`;
 //! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
 //!   pairs of controller updates);
-//! - `grasp/controller_update`: one hand's grasp-controller update (target ≤ 200 ns);
+//! - `grasp/controller_update`: one hand's grasp-controller update (target ≤ 120 ns);
 //! - `parts/*`: the stages of one evaluation, to see where its time goes;
-//! - `scenario/*`: whole runs without output (the paper's Fig. 1: target ≤ 20 ms).
+//! - `scenario/*`: whole runs without output (the paper's Fig. 1: target ≤ 2.5 ms).
 //!
 //! Sample sizes and times are reduced, and plots are off, so that `cargo bench -p handover` takes
 //! about a minute on a two-core machine. When a scenario benchmark starts, the integration

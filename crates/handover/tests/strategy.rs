@@ -427,3 +427,40 @@ fn a_run_resumed_in_segments_records_each_instant_once() {
     assert_eq!(rec.0.len(), 61, "{:?}", rec.0);
     assert!(rec.0.windows(2).all(|w| w[1] > w[0]));
 }
+
+/// The largest difference between V from the recorded evaluation and V computed afresh.
+struct LyapunovFromSample {
+    worst: f64,
+    scale: f64,
+    samples: usize,
+}
+
+impl Observer for LyapunovFromSample {
+    fn sample(&mut self, s: &Sample) {
+        let fresh = lyapunov(s.model, s.state, s.hands);
+        let reused = handover::analysis::lyapunov_at(s);
+        self.worst = self.worst.max((fresh - reused).abs());
+        self.scale = self.scale.max(fresh.abs());
+        self.samples += 1;
+    }
+}
+
+/// `lyapunov_at` (from the recorded evaluation's mass matrices and controller outputs) is
+/// `lyapunov` along the whole Fig. 1 run: the giver grasping, opening and open, the receiver
+/// idle, grasping and loading.
+#[test]
+fn lyapunov_from_the_recorded_evaluation_is_lyapunov() {
+    let mut sim = Scenario::default().build().expect("valid");
+    let mut obs = LyapunovFromSample {
+        worst: 0.0,
+        scale: 0.0,
+        samples: 0,
+    };
+    sim.run(&mut obs);
+    println!(
+        "{} samples: worst difference {:.2e} J (|V| up to {:.3e} J)",
+        obs.samples, obs.worst, obs.scale
+    );
+    assert_eq!(obs.samples, 12_001);
+    assert!(obs.worst <= 1e-14 * obs.scale.max(1.0), "{:e}", obs.worst);
+}
