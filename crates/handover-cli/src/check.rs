@@ -2,7 +2,7 @@
 
 use crate::cli::ScenarioArgs;
 use crate::error::CliError;
-use crate::load::{load, Source};
+use crate::load::load;
 use handover::analysis::{equilibrium_check, CheckError, CheckStage};
 use std::fmt::Write;
 use std::time::Instant;
@@ -64,13 +64,13 @@ pub fn report(name: &str, stages: &[CheckStage]) -> (String, usize) {
 /// Runs `handover check`.
 pub fn check(args: &ScenarioArgs) -> Result<(), CliError> {
     let loaded = load(
-        Source::new(args.scenario.as_deref(), args.preset.as_deref())?,
+        crate::load::source(args.scenario.as_deref(), args.preset.as_deref())?,
         &args.set,
     )?;
     loaded.build()?;
     let clock = Instant::now();
     let stages = equilibrium_check(&loaded.scenario).map_err(|e| match e {
-        CheckError::Invalid(v) => loaded.invalid(v),
+        CheckError::Invalid(v) => loaded.invalid(v).into(),
         e @ CheckError::Failed { .. } => CliError::SimulationFailed(e.to_string()),
     })?;
     let (text, failures) = report(&loaded.scenario.name, &stages);

@@ -52,7 +52,7 @@ pub fn execute(cli: &Cli) -> Result<(), CliError> {
                 ))
             })?;
             if args.full {
-                let loaded = load::load(load::Source::new(None, Some(preset.name))?, &[])?;
+                let loaded = load::load(load::source(None, Some(preset.name))?, &[])?;
                 let text = toml::to_string_pretty(&loaded.scenario)
                     .map_err(|e| CliError::Other(e.into()))?;
                 print!("{text}");

@@ -2,7 +2,7 @@
 
 use crate::cli::RunArgs;
 use crate::error::CliError;
-use crate::load::{load, Source};
+use crate::load::load;
 use crate::output::{outputs, write_outputs, RunRecord};
 use crate::record::Recorder;
 use crate::summary::Summary;
@@ -56,14 +56,14 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let a = &args.scenario;
     let loaded = load(
-        Source::new(a.scenario.as_deref(), a.preset.as_deref())?,
+        crate::load::source(a.scenario.as_deref(), a.preset.as_deref())?,
         &a.set,
     )?;
     let scenario = &loaded.scenario;
     let mut sim = loaded.build()?;
     let instants = scenario.timeline.end / scenario.simulation.record_interval;
     if instants > MAX_RECORDED_INSTANTS {
-        return Err(loaded.bad_value(
+        return Err(CliError::from(loaded.bad_value(
             "simulation.record_interval",
             scenario.simulation.record_interval,
             &format!(
@@ -72,7 +72,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
                  (timeline.end / simulation.record_interval)",
                 scenario.timeline.end / MAX_RECORDED_INSTANTS
             ),
-        ));
+        )));
     }
     let dir = match &args.out {
         Some(d) => d.clone(),
@@ -120,7 +120,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if !failed.is_empty() {
         listing.push_str(&format!("; NOT WRITTEN: {}", failed.join(", ")));
     }
-    println!("{}", summary.screen(&listing));
+    println!("{}", crate::summary::screen(&summary, &listing));
     println!(
         "  total wall time         {:.3} s (writing the outputs {writing:.3} s)",
         started.elapsed().as_secs_f64(),

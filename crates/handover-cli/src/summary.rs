@@ -1,188 +1,82 @@
-//! The result of a run: what `summary.json` holds and the one-screen summary prints.
+//! The result of a run: the library's [`Summary`] (what `summary.json` holds) and the
+//! one-screen summary the tool prints.
 
-use handover::analysis::{Outcome, RunMetrics};
-use handover::model::FINGERS;
-use handover::scenario::Scenario;
-use handover::sim::{Report, Simulation, Termination};
-use serde::Serialize;
+pub use handover::analysis::summary::{Final, Summary};
 
-/// The final state's estimates and pose.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Final {
-    /// The giver's mass estimate m̂ at the end, while it still grasps with its estimator running
-    /// (null once it has opened, or when its load term is not its estimate) [kg].
-    pub giver_mass_estimate: Option<f64>,
-    /// The receiver's mass estimate m̂ at the end, when its estimator runs [kg].
-    pub receiver_mass_estimate: Option<f64>,
-    /// Object pose [x_o m, y_o m, θ_o rad].
-    pub object_pose: [f64; 3],
-}
-
-/// Everything `summary.json` holds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary {
-    /// Scenario name.
-    pub name: String,
-    /// `handed_over`, `giver_kept`, `dropped` or `unsettled` (analysis::outcome); null when the
-    /// run failed.
-    pub outcome: Option<Outcome>,
-    /// Why the run failed (present only then).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
-    /// How the run ended: `end_time`, `dropped` or `failed`.
-    pub termination: &'static str,
-    /// Time the run ended [s].
-    pub end_time: f64,
-    /// Time the giver opened its hand [s].
-    pub giver_release_time: Option<f64>,
-    /// Time t_b of the receiver's haptic cue [s].
-    pub receiver_cue_time: Option<f64>,
-    /// Time t_0 the receiver touched the object [s].
-    pub receiver_contact_time: Option<f64>,
-    /// Time t_start the giver began the transfer (entered `following` or `ramping`) [s].
-    pub transfer_start_time: Option<f64>,
-    /// The instant after which every speed stays below simulation.settle_speed (the start time
-    /// when the run was at rest throughout; null when it never settled or the run failed) [s].
-    pub settle_time: Option<f64>,
-    /// The final state.
-    #[serde(rename = "final")]
-    pub final_state: Final,
-    /// Largest |force angle| of each finger 1–4 over the ends of the accepted steps
-    /// ([`RunMetrics::max_force_angle`]), null for a finger that never touched [deg].
-    pub max_force_angle_deg: [Option<f64>; FINGERS],
-    /// Largest position-level constraint violation found before a projection [m].
-    pub max_constraint_violation: f64,
-    /// Deepest overlap of a separated fingertip with the object off its face (an end or a
-    /// corner, not modelled as contacts; 0 when none) [m].
-    pub max_unmodelled_overlap: f64,
-    /// Accepted integration steps.
-    pub steps: u64,
-    /// Evaluations of the dynamics.
-    pub evaluations: u64,
-    /// Wall time of the simulation [s].
-    pub wall_time_s: f64,
-    /// The scenario as it was run (after overrides).
-    pub scenario: Scenario,
-}
-
-impl Summary {
-    /// The summary of a finished (or failed) run of `scenario`: the run's metrics
-    /// ([`RunMetrics`]) with the scenario, the counters and the wall time.
-    pub fn new(
-        scenario: &Scenario,
-        sim: &Simulation,
-        report: &Report,
-        wall_time_s: f64,
-    ) -> Summary {
-        let m = RunMetrics::of(sim, report);
-        let (termination, error) = match &report.termination {
-            Termination::EndTime => ("end_time", None),
-            Termination::Dropped => ("dropped", None),
-            Termination::Failed(e) => (
-                "failed",
-                Some(format!("the simulation failed: {}", scenario.explain(e))),
+/// The one-screen summary printed at the end of a run.
+pub fn screen(summary: &Summary, outputs: &str) -> String {
+    let this = summary;
+    let time = |t: Option<f64>| t.map_or_else(|| "—".to_owned(), |t| format!("{t:.4} s"));
+    let mass = |m: Option<f64>| m.map_or_else(|| "—".to_owned(), |m| format!("{m:.5} kg"));
+    let outcome = match (&this.outcome, &this.error) {
+        (Some(o), _) => o.name().to_owned(),
+        (None, Some(_)) => "failed (see the error below)".to_owned(),
+        (None, None) => "failed".to_owned(),
+    };
+    let angles = this
+        .max_force_angle_deg
+        .iter()
+        .enumerate()
+        .map(|(i, a)| match a {
+            Some(a) => format!("{}: {a:.2}°", i + 1),
+            None => format!("{}: —", i + 1),
+        })
+        .collect::<Vec<_>>()
+        .join("  ");
+    let [x, y, theta] = this.final_state.object_pose;
+    let mut lines = vec![
+        format!("{}: {outcome}", this.name),
+        format!(
+            "  receiver contact t_0    {}",
+            time(this.receiver_contact_time)
+        ),
+        format!(
+            "  transfer start t_start  {}",
+            time(this.transfer_start_time)
+        ),
+        format!(
+            "  giver release           {}",
+            time(this.giver_release_time)
+        ),
+        format!("  haptic cue t_b          {}", time(this.receiver_cue_time)),
+        format!(
+            "  settled                 {}",
+            time(this.settle_time).replace('—', "not settled")
+        ),
+        format!(
+            "  end                     {:.4} s ({})",
+            this.end_time, this.termination
+        ),
+        format!(
+            "  final mass estimates    giver {}, receiver {} (object {} kg)",
+            mass(this.final_state.giver_mass_estimate),
+            mass(this.final_state.receiver_mass_estimate),
+            this.scenario.object.mass
+        ),
+        format!(
+            "  final object pose       x {x:.5} m, y {y:.5} m, θ {:.3}°",
+            theta.to_degrees()
+        ),
+        format!("  max force angles        {angles}"),
+        format!(
+            "  constraint violation    {:.2e} m (largest before a projection)",
+            this.max_constraint_violation
+        ),
+        format!(
+            "  steps, evaluations      {}, {}",
+            this.steps, this.evaluations
+        ),
+        format!("  wall time               {:.3} s", this.wall_time_s),
+        format!("  outputs                 {outputs}"),
+    ];
+    if this.max_unmodelled_overlap > 0.0 {
+        lines.insert(
+            lines.len() - 3,
+            format!(
+                "  unmodelled overlap      {:.2e} m (a fingertip over an end or corner of the object)",
+                this.max_unmodelled_overlap
             ),
-        };
-        Summary {
-            name: scenario.name.clone(),
-            outcome: m.outcome,
-            error,
-            termination,
-            end_time: m.end_time,
-            giver_release_time: m.giver_release_time,
-            receiver_cue_time: m.receiver_cue_time,
-            receiver_contact_time: m.receiver_contact_time,
-            transfer_start_time: m.transfer_start_time,
-            settle_time: m.settle_time,
-            final_state: Final {
-                giver_mass_estimate: m.giver_mass_estimate,
-                receiver_mass_estimate: m.receiver_mass_estimate,
-                object_pose: m.object_pose,
-            },
-            max_force_angle_deg: m.max_force_angle_deg(),
-            max_constraint_violation: m.max_constraint_violation,
-            max_unmodelled_overlap: m.max_unmodelled_overlap,
-            steps: m.steps,
-            evaluations: m.evaluations,
-            wall_time_s,
-            scenario: scenario.clone(),
-        }
+        );
     }
-
-    /// The one-screen summary printed at the end of a run.
-    pub fn screen(&self, outputs: &str) -> String {
-        let time = |t: Option<f64>| t.map_or_else(|| "—".to_owned(), |t| format!("{t:.4} s"));
-        let mass = |m: Option<f64>| m.map_or_else(|| "—".to_owned(), |m| format!("{m:.5} kg"));
-        let outcome = match (&self.outcome, &self.error) {
-            (Some(o), _) => o.name().to_owned(),
-            (None, Some(_)) => "failed (see the error below)".to_owned(),
-            (None, None) => "failed".to_owned(),
-        };
-        let angles = self
-            .max_force_angle_deg
-            .iter()
-            .enumerate()
-            .map(|(i, a)| match a {
-                Some(a) => format!("{}: {a:.2}°", i + 1),
-                None => format!("{}: —", i + 1),
-            })
-            .collect::<Vec<_>>()
-            .join("  ");
-        let [x, y, theta] = self.final_state.object_pose;
-        let mut lines = vec![
-            format!("{}: {outcome}", self.name),
-            format!(
-                "  receiver contact t_0    {}",
-                time(self.receiver_contact_time)
-            ),
-            format!(
-                "  transfer start t_start  {}",
-                time(self.transfer_start_time)
-            ),
-            format!(
-                "  giver release           {}",
-                time(self.giver_release_time)
-            ),
-            format!("  haptic cue t_b          {}", time(self.receiver_cue_time)),
-            format!(
-                "  settled                 {}",
-                time(self.settle_time).replace('—', "not settled")
-            ),
-            format!(
-                "  end                     {:.4} s ({})",
-                self.end_time, self.termination
-            ),
-            format!(
-                "  final mass estimates    giver {}, receiver {} (object {} kg)",
-                mass(self.final_state.giver_mass_estimate),
-                mass(self.final_state.receiver_mass_estimate),
-                self.scenario.object.mass
-            ),
-            format!(
-                "  final object pose       x {x:.5} m, y {y:.5} m, θ {:.3}°",
-                theta.to_degrees()
-            ),
-            format!("  max force angles        {angles}"),
-            format!(
-                "  constraint violation    {:.2e} m (largest before a projection)",
-                self.max_constraint_violation
-            ),
-            format!(
-                "  steps, evaluations      {}, {}",
-                self.steps, self.evaluations
-            ),
-            format!("  wall time               {:.3} s", self.wall_time_s),
-            format!("  outputs                 {outputs}"),
-        ];
-        if self.max_unmodelled_overlap > 0.0 {
-            lines.insert(
-                lines.len() - 3,
-                format!(
-                    "  unmodelled overlap      {:.2e} m (a fingertip over an end or corner of the object)",
-                    self.max_unmodelled_overlap
-                ),
-            );
-        }
-        lines.join("\n")
-    }
+    lines.join("\n")
 }

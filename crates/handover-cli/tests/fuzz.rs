@@ -357,7 +357,7 @@ fn scenario_case(text: String, sets: Vec<String>) -> Result<(), TestCaseError> {
             text,
         };
         match load(source, &sets) {
-            Ok(loaded) => loaded.build().map(|_| ()),
+            Ok(loaded) => loaded.build().map(|_| ()).map_err(Into::into),
             Err(e) => Err(e),
         }
     })?;

@@ -141,8 +141,8 @@ impl Sweep {
         };
         let dir = path.parent().unwrap_or(Path::new("."));
         let base = match (&spec.base.preset, &spec.base.file) {
-            (Some(p), None) => Source::new(None, Some(p)).map_err(in_file)?,
-            (None, Some(f)) => Source::new(Some(&dir.join(f)), None).map_err(in_file)?,
+            (Some(p), None) => crate::load::source(None, Some(p)).map_err(in_file)?,
+            (None, Some(f)) => crate::load::source(Some(&dir.join(f)), None).map_err(in_file)?,
             _ => return Err(bad(
                 path,
                 "base: expected exactly one of `preset = \"NAME\"` or `file = \"SCENARIO.toml\"`",
@@ -153,7 +153,7 @@ impl Sweep {
         // fails now, not per row. A varied value that is invalid is that sample's error row.
         let resolved = load(sweep.base.clone(), &[]).map_err(in_file)?;
         load(sweep.base.clone(), &sweep.fixed_sets()).map_err(in_file)?;
-        let schema = Schema::new()?;
+        let schema = Schema::new().map_err(anyhow::Error::from)?;
         for (j, key) in sweep.keys.iter().enumerate() {
             let form = schema_form(key);
             if !schema.keys().any(|k| k == form) {

@@ -10,7 +10,7 @@ use crate::closed_loop::ClosedLoop;
 use crate::dynamics::contact::clearance;
 use crate::model::{Model, FINGERS};
 use crate::state::{ContactMode, State};
-use crate::strategy::{Giver, Receiver};
+use crate::strategy::HandStrategy;
 
 /// One guard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -177,9 +177,9 @@ pub struct GuardInputs<'a> {
     /// The closed loop evaluated at the state.
     pub closed_loop: &'a ClosedLoop,
     /// The giver's strategy.
-    pub giver: &'a Giver,
+    pub giver: &'a dyn HandStrategy,
     /// The receiver's strategy, if there is a receiver.
-    pub receiver: Option<&'a Receiver>,
+    pub receiver: Option<&'a dyn HandStrategy>,
     /// Per contact: whether its slip has begun.
     pub slip_armed: &'a [bool; FINGERS],
 }

@@ -1,12 +1,16 @@
 //! Scenarios: the serde schema of a scenario file (this file), its validation with user-facing
 //! errors ([`validate`]: a table of rules), and the compilation of a scenario into a
 //! [`Simulation`](crate::sim::Simulation) ([`build`]: the runtime types from the schema by `From`/`TryFrom`; errors
-//! phrased in scenario keys). The presets are the CLI's, files under `scenarios/`.
+//! phrased in scenario keys), the loading of TOML text with dotted-key overrides and messages
+//! naming where each bad value came from ([`load`]), and the presets ([`presets`], the files
+//! under `scenarios/`).
 //!
 //! Every key has a default (the paper's value, docs/model.md, "Defaults"), so a scenario file names only what
 //! it changes. Parsing is from strings: the library does no I/O.
 
 pub mod build;
+pub mod load;
+pub mod presets;
 pub mod validate;
 
 use crate::control::OpeningGains;

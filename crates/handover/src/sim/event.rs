@@ -122,6 +122,16 @@ pub enum SimError {
         /// What is wrong.
         reason: String,
     },
+    /// A hand policy failed (an error of its own, or a command out of range).
+    #[error("at t = {time:.6} s: the {hand}'s policy failed: {message}")]
+    Policy {
+        /// Time [s].
+        time: f64,
+        /// Which hand (`giver` or `receiver`).
+        hand: &'static str,
+        /// What it said.
+        message: String,
+    },
     /// No consistent set of contact modes exists.
     #[error("no consistent set of contact modes at t = {time:.9} s")]
     InconsistentModes {

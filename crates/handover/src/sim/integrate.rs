@@ -201,8 +201,8 @@ pub(super) fn guards_at(
         model: &sim.model,
         state,
         closed_loop: s,
-        giver: &d.giver,
-        receiver: d.receiver_strategy(),
+        giver: d.strategy(crate::model::Hand::Giver).unwrap_or(&d.giver),
+        receiver: d.strategy(crate::model::Hand::Receiver),
         slip_armed: &d.slip_armed,
     })
 }

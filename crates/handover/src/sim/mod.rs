@@ -197,6 +197,14 @@ impl Simulation {
         self.data.quadrature
     }
 
+    /// Hands `hand` to a policy of one's own from its grasp on (the giver's at t = 0, the
+    /// receiver's at t_0, each after the built-in grasp: f_d, references φ_i(t_c), the giver's
+    /// estimator), in place of the built-in strategy; it is called at its control instants
+    /// (exact time events). Set it before the run starts.
+    pub fn set_policy(&mut self, hand: Hand, policy: Box<dyn crate::strategy::ControlPolicy>) {
+        self.data.policies[hand.index()] = Some(crate::strategy::PolicyDriver::new(hand, policy));
+    }
+
     /// Whether a hand is open.
     pub fn hand_open(&self, hand: Hand) -> bool {
         matches!(self.data.hands[hand.index()].mode, HandMode::Open { .. })

@@ -65,23 +65,22 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
 fn strategy_guards(sim: &mut Simulation) -> Result<bool, SimError> {
     let mut changed = false;
     let s = sim.evaluate_now()?;
-    let d = &mut sim.data;
-    if d.giver.guard(&s.control[0]).is_some_and(|g| g < 0.0) {
-        let m = d.state.hand_measurement(Hand::Giver);
-        if let Some(p) = d.giver.on_guard(&mut d.hands[0], &m) {
+    for hand in Hand::ALL {
+        let d = &mut sim.data;
+        let out = s.control[hand.index()];
+        let fired = d
+            .strategy(hand)
+            .and_then(|g| g.guard(&out))
+            .is_some_and(|g| g < 0.0);
+        if !fired {
+            continue;
+        }
+        let m = d.state.hand_measurement(hand);
+        if let Some(Some(p)) = d.with_strategy(hand, |g, c| g.on_guard(c, &m, &out)) {
+            let t = sim.data.state.time;
+            sim.data.note_phase(hand, p, t);
             publish::log(sim, EventKind::Phase(p));
             changed = true;
-        }
-    }
-    let d = &mut sim.data;
-    if let Some(mut r) = d.receiver {
-        if r.strategy.guard(&s.control[1]).is_some_and(|g| g < 0.0) {
-            let m = d.state.hand_measurement(Hand::Receiver);
-            if let Some(p) = r.strategy.on_guard(&mut d.hands[1], &m, &s.control[1]) {
-                d.receiver = Some(r);
-                publish::log(sim, EventKind::Phase(p));
-                changed = true;
-            }
         }
     }
     Ok(changed)

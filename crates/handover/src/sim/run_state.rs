@@ -5,10 +5,12 @@ use super::event::{Event, Stats};
 use crate::closed_loop::Vector;
 use crate::contact::GuardValues;
 use crate::control::GraspController;
+use crate::model::Hand;
 use crate::model::FINGERS;
 use crate::placement::Placement;
 use crate::state::State;
-use crate::strategy::{Giver, Receiver};
+use crate::strategy::policy::{note_phase, HandStrategy, PolicyDriver};
+use crate::strategy::{Giver, PhaseChange, Receiver};
 use nalgebra::Vector3;
 
 /// The receiver's part of a scenario: its state machine, placements and contact time t_0.
@@ -57,6 +59,9 @@ pub struct RunState {
     pub giver: Giver,
     /// The receiver, if there is one.
     pub receiver: Option<ReceiverSetup>,
+    /// Per hand (giver, receiver): a policy of one's own that replaces the built-in strategy
+    /// from the hand's grasp on (the giver's at t = 0, the receiver's at t_0).
+    pub policies: [Option<PolicyDriver>; 2],
 
     // --- resolve and publish: per-contact bookkeeping ---
     /// Per contact: whether a sliding contact has slipped measurably since it began to slide
@@ -97,6 +102,7 @@ impl RunState {
             hands,
             giver,
             receiver,
+            policies: [None, None],
             slip_armed: [false; FINGERS],
             overlap_reported: [false; FINGERS],
             events: Vec::new(),
@@ -109,8 +115,53 @@ impl RunState {
         }
     }
 
-    /// The receiver's strategy, if there is a receiver.
+    /// The receiver's built-in state machine, if there is a receiver.
     pub fn receiver_strategy(&self) -> Option<&Receiver> {
         self.receiver.as_ref().map(|r| &r.strategy)
+    }
+
+    /// The strategy acting for `hand` (its policy if it has one, else the built-in one); None
+    /// for a receiver that is not there.
+    pub fn strategy(&self, hand: Hand) -> Option<&dyn HandStrategy> {
+        let k = hand.index();
+        match (hand, &self.policies[k]) {
+            (Hand::Receiver, _) if self.receiver.is_none() => None,
+            (_, Some(p)) => Some(p),
+            (Hand::Giver, None) => Some(&self.giver),
+            (Hand::Receiver, None) => self.receiver.as_ref().map(|r| &r.strategy as _),
+        }
+    }
+
+    /// Calls `f` with the strategy acting for `hand` and its controller.
+    pub(crate) fn with_strategy<R>(
+        &mut self,
+        hand: Hand,
+        f: impl FnOnce(&mut dyn HandStrategy, &mut GraspController) -> R,
+    ) -> Option<R> {
+        let k = hand.index();
+        let controller = &mut self.hands[k];
+        match (hand, &mut self.policies[k]) {
+            (Hand::Receiver, _) if self.receiver.is_none() => None,
+            (_, Some(p)) => Some(f(p, controller)),
+            (Hand::Giver, None) => Some(f(&mut self.giver, controller)),
+            (Hand::Receiver, None) => self
+                .receiver
+                .as_mut()
+                .map(|r| f(&mut r.strategy, controller)),
+        }
+    }
+
+    /// Control calls made so far by `hand`'s policy (None: it has none).
+    pub fn policy_calls(&self, hand: Hand) -> Option<u64> {
+        self.policies[hand.index()].as_ref().map(|p| p.calls)
+    }
+
+    /// A phase change at `time`: a policy's is recorded in the built-in machine's books too
+    /// (phase, release and cue times), which the built-in strategies keep themselves.
+    pub(crate) fn note_phase(&mut self, hand: Hand, change: PhaseChange, time: f64) {
+        if self.policies[hand.index()].is_some() {
+            let receiver = self.receiver.as_mut().map(|r| &mut r.strategy);
+            note_phase(&mut self.giver, receiver, change, time);
+        }
     }
 }

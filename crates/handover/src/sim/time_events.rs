@@ -24,12 +24,13 @@ pub(super) fn next(sim: &Simulation) -> f64 {
             }
         }
     };
-    consider(d.giver.next_time_event(t));
     if let Some(r) = &d.receiver {
         if r.strategy.phase == ReceiverPhase::Approaching {
             consider(Some(r.contact_time));
         }
-        consider(r.strategy.next_time_event(t));
+    }
+    for hand in Hand::ALL {
+        consider(d.strategy(hand).and_then(|s| s.next_time_event(t)));
     }
     consider(d.hands[0].next_kink(t));
     consider(d.hands[1].next_kink(t));
@@ -47,20 +48,29 @@ pub(super) fn apply(sim: &mut Simulation) -> Result<bool, SimError> {
             changed = true;
         }
     }
-    let out0 = sim.evaluate_now()?.control[0];
-    let d = &mut sim.data;
-    let m0 = d.state.hand_measurement(Hand::Giver);
-    if let Some(p) = d.giver.on_time(&mut d.hands[0], &m0, &out0) {
-        publish::log(sim, EventKind::Phase(p));
-        changed = true;
-    }
-    let d = &mut sim.data;
-    if let Some(mut r) = d.receiver {
-        let m1 = d.state.hand_measurement(Hand::Receiver);
-        if let Some(p) = r.strategy.on_time(&mut d.hands[1], &m1) {
-            d.receiver = Some(r);
-            publish::log(sim, EventKind::Phase(p));
-            changed = true;
+    let control = sim.evaluate_now()?.control;
+    for hand in Hand::ALL {
+        let d = &mut sim.data;
+        let m = d.state.hand_measurement(hand);
+        let out = control[hand.index()];
+        let calls = d.policy_calls(hand);
+        let acted = d.with_strategy(hand, |s, c| s.on_time(c, &m, &out));
+        // A policy called may have changed its set points without a phase change.
+        changed |= sim.data.policy_calls(hand) != calls;
+        match acted {
+            Some(Ok(Some(p))) => {
+                sim.data.note_phase(hand, p, t);
+                publish::log(sim, EventKind::Phase(p));
+                changed = true;
+            }
+            Some(Err(e)) => {
+                return Err(SimError::Policy {
+                    time: t,
+                    hand: hand.name(),
+                    message: e.0,
+                })
+            }
+            _ => {}
         }
     }
     // A set-point kink needs only a restart of the stepper.

@@ -11,20 +11,27 @@
 //!
 //! - [`giver`]: the giver's strategies and phases;
 //! - [`receiver`]: the receiver's behaviours and phases;
+//! - [`policy`]: the [`HandStrategy`] interface below, and sampled policies of one's own
+//!   ([`ControlPolicy`]) driven through it at the control instants they choose;
 //! - [`rng`]: the seeded generator of the noisy profiles (and of the CLI's random sweeps).
 //!
-//! Both machines offer the simulation the same four entry points, which is the interface a
-//! pluggable hand policy implements: `next_time_event(t)` (when it next acts on its own),
+//! Both machines offer the simulation the same four entry points, the trait
+//! [`HandStrategy`] that a pluggable hand policy implements: `next_time_event(t)` (when it next acts on its own),
 //! `on_time` (what it does then), `guard` (its state guard from its hand's control output) and
 //! `on_guard` (what it does when the guard fires); each acts only on its hand's
 //! [`GraspController`](crate::control::GraspController) set points and reports a
 //! [`PhaseChange`].
 
 pub mod giver;
+pub mod policy;
 pub mod receiver;
 pub mod rng;
 
 pub use giver::{Giver, GiverParams, GiverPhase, GiverStrategyKind};
+pub use policy::{
+    Command, ControlPolicy, EstimatorCommand, GripCommand, HandStrategy, LoadCommand, Observation,
+    PolicyDriver, PolicyError,
+};
 pub use receiver::{Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
 pub use rng::SplitMix64;
 

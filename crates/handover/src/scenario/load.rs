@@ -1,0 +1,1080 @@
+//! Loading a scenario from TOML text and dotted-key overrides (the CLI's `--set KEY=VALUE`,
+//! the Python package's `with_overrides`), with every problem reported as where (file, line
+//! and column, or the `--set` argument), which key, which value and what was expected.
+//!
+//! The pipeline: parse the TOML (syntax errors with line and column), check every key against
+//! the schema (the dotted paths of `Scenario::default()` serialised, plus the keys absent by
+//! default; an unknown key names the nearest valid one; the first [`MAX_LISTED_UNKNOWN_KEYS`]
+//! are listed, the others counted), apply the overrides to the document's table, check each
+//! value's type against the default's (one error per value of the wrong type, with its full key
+//! and indices), deserialise [`Scenario`] (an unknown variant names its key), then
+//! [`Scenario::validate`] (ranges and the timeline) and, in [`Loaded::build`],
+//! [`Scenario::build`] (reachable placements). [`Loaded::invalid`] turns the library's errors
+//! into messages: values in short form, only the values the user gave when one of them is at
+//! fault, and a default made invalid by a given value blamed on that value. Reading files and
+//! finding presets is the caller's (the library does no I/O).
+
+use super::{InvalidValue, Scenario};
+use crate::sim::Simulation;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+use toml::de::{DeTable, DeValue};
+use toml::{Table, Value};
+
+/// Bad input: one problem a line, each naming where, the key, the value and what was expected.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", .0.join("\n"))]
+pub struct LoadError(pub Vec<String>);
+
+impl LoadError {
+    /// One problem.
+    pub fn one(message: impl Into<String>) -> Self {
+        LoadError(vec![message.into()])
+    }
+}
+
+/// Where a scenario's text came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// A scenario file (its path as given).
+    File(String),
+    /// An embedded preset.
+    Preset(String),
+    /// Neither: the default scenario (the paper's Fig. 1).
+    Default,
+}
+
+/// A scenario's text and where it came from.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// Where the text came from.
+    pub origin: Origin,
+    /// The TOML text.
+    pub text: String,
+}
+
+impl Source {
+    /// How messages name the source, with a position when there is one.
+    pub fn at(&self, pos: Option<(usize, usize)>) -> String {
+        match (&self.origin, pos) {
+            (Origin::File(p), Some((l, c))) => format!("{p}:{l}:{c}"),
+            (Origin::File(p), None) => p.clone(),
+            (Origin::Preset(n), Some((l, c))) => format!("preset `{n}` (line {l}, column {c})"),
+            (Origin::Preset(n), None) => format!("preset `{n}`"),
+            (Origin::Default, _) => "the default scenario".into(),
+        }
+    }
+}
+
+/// One segment of a dotted key: a name, and an index when it selects an array element.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Segment {
+    name: String,
+    index: Option<usize>,
+}
+
+/// Parses `a.b[2].c` into segments.
+fn parse_key(key: &str) -> Result<Vec<Segment>, String> {
+    if key.is_empty() {
+        return Err("the key is empty".into());
+    }
+    key.split('.')
+        .map(|part| {
+            let (name, index) = match part.split_once('[') {
+                None => (part, None),
+                Some((name, rest)) => {
+                    let digits = rest
+                        .strip_suffix(']')
+                        .ok_or_else(|| format!("`{part}`: expected `name[index]`"))?;
+                    let index = digits
+                        .parse::<usize>()
+                        .map_err(|_| format!("`{part}`: the index must be a whole number"))?;
+                    (name, Some(index))
+                }
+            };
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                return Err(format!("`{part}` is not a key name"));
+            }
+            Ok(Segment {
+                name: name.to_owned(),
+                index,
+            })
+        })
+        .collect()
+}
+
+/// The schema's form of a key: indices written as `[]`.
+fn normalise(segments: &[Segment]) -> String {
+    segments
+        .iter()
+        .map(|s| match s.index {
+            Some(_) => format!("{}[]", s.name),
+            None => s.name.clone(),
+        })
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() {
+        key.to_owned()
+    } else {
+        format!("{prefix}.{key}")
+    }
+}
+
+/// Every valid key (tables included) with its default value, keys normalised (`a.b[].c`).
+#[derive(Debug, Clone)]
+pub struct Schema {
+    entries: BTreeMap<String, Value>,
+    /// The default scenario as a TOML value, with the keys absent by default present.
+    defaults: Value,
+}
+
+impl Schema {
+    /// The schema of [`Scenario`], from its default serialised, plus the keys absent by default
+    /// (`receiver.load_cap`, `giver.joint_angles`, `receiver.joint_angles`).
+    pub fn new() -> Result<Schema, toml::ser::Error> {
+        let mut defaults = Value::try_from(Scenario::default())?;
+        // Keys that are absent by default, with a value of their type.
+        let angles = Value::Array(vec![Value::Array(vec![Value::Float(0.0); 3]); 2]);
+        if let Value::Table(t) = &mut defaults {
+            for (hand, key, value) in [
+                ("receiver", "load_cap", Value::Float(0.0)),
+                ("giver", "joint_angles", angles.clone()),
+                ("receiver", "joint_angles", angles),
+            ] {
+                if let Some(Value::Table(h)) = t.get_mut(hand) {
+                    h.insert(key.into(), value);
+                }
+            }
+        }
+        let mut entries = BTreeMap::new();
+        fn walk(v: &Value, path: &str, out: &mut BTreeMap<String, Value>) {
+            if !path.is_empty() {
+                out.insert(path.to_owned(), v.clone());
+            }
+            match v {
+                Value::Table(t) => {
+                    for (k, v) in t {
+                        walk(v, &join(path, k), out);
+                    }
+                }
+                Value::Array(a) => {
+                    if let Some(first) = a.first() {
+                        walk(first, &format!("{path}[]"), out);
+                    }
+                }
+                _ => {}
+            }
+        }
+        walk(&defaults, "", &mut entries);
+        Ok(Schema { entries, defaults })
+    }
+
+    /// Every valid dotted key that names a value (not a table), in order.
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.entries
+            .iter()
+            .filter(|(_, v)| !v.is_table())
+            .map(|(k, _)| k.as_str())
+    }
+
+    fn get(&self, normalised: &str) -> Option<&Value> {
+        self.entries.get(normalised)
+    }
+
+    /// The valid key nearest to `key` (edit distance), written with `key`'s indices.
+    fn nearest(&self, segments: &[Segment]) -> String {
+        let normalised = normalise(segments);
+        let best = self
+            .entries
+            .keys()
+            .min_by_key(|k| strsim::levenshtein(k, &normalised))
+            .cloned()
+            .unwrap_or_default();
+        // Put the key's own indices back where the suggestion has `[]`.
+        let mut indices = segments.iter().filter_map(|s| s.index);
+        let mut out = String::new();
+        let mut rest = best.as_str();
+        while let Some(k) = rest.find("[]") {
+            out.push_str(&rest[..k]);
+            out.push_str(&format!("[{}]", indices.next().unwrap_or(0)));
+            rest = &rest[k + 2..];
+        }
+        out.push_str(rest);
+        out
+    }
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+fn position(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Byte offsets of every key of a document, by dotted key with real indices (`a.b[1].c`).
+fn key_offsets(table: &DeTable, prefix: &str, out: &mut BTreeMap<String, usize>) {
+    for (k, v) in table.iter() {
+        let path = join(prefix, k.get_ref());
+        out.insert(path.clone(), k.span().start);
+        match v.get_ref() {
+            DeValue::Table(t) => key_offsets(t, &path, out),
+            DeValue::Array(a) => {
+                for (i, e) in a.iter().enumerate() {
+                    let p = format!("{path}[{i}]");
+                    out.entry(p.clone()).or_insert(e.span().start);
+                    if let DeValue::Table(t) = e.get_ref() {
+                        key_offsets(t, &p, out);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The keys of `table` that the schema does not know, as (key, segments).
+fn unknown_keys(table: &Table, prefix: &str, schema: &Schema, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let path = join(prefix, k);
+        let Ok(segments) = parse_key(&path) else {
+            out.push(path);
+            continue;
+        };
+        match (schema.get(&normalise(&segments)), v) {
+            (None, _) => out.push(path),
+            (Some(Value::Table(_)), Value::Table(t)) => unknown_keys(t, &path, schema, out),
+            (Some(Value::Array(_)), Value::Array(items)) => {
+                for (i, item) in items.iter().enumerate() {
+                    if let Value::Table(t) = item {
+                        unknown_keys(t, &format!("{path}[{i}]"), schema, out);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Sets `value` at the key `segments` in `table`, creating tables on the way and taking an
+/// array from the defaults when an element of an absent array is set.
+fn set_key(
+    table: &mut Table,
+    segments: &[Segment],
+    done: &[Segment],
+    value: Value,
+    schema: &Schema,
+) -> Result<(), String> {
+    let Some((seg, rest)) = segments.split_first() else {
+        return Err("the key is empty".into());
+    };
+    let mut here = done.to_vec();
+    here.push(seg.clone());
+    let shown = display_key(&here);
+    match seg.index {
+        None if rest.is_empty() => {
+            table.insert(seg.name.clone(), value);
+            Ok(())
+        }
+        None => {
+            let entry = table
+                .entry(seg.name.clone())
+                .or_insert_with(|| Value::Table(Table::new()));
+            match entry {
+                Value::Table(t) => set_key(t, rest, &here, value, schema),
+                other => Err(format!("`{shown}` is a {}, not a table", other.type_str())),
+            }
+        }
+        Some(i) => {
+            let mut array_key = done.to_vec();
+            array_key.push(Segment {
+                name: seg.name.clone(),
+                index: None,
+            });
+            let default = schema
+                .get(&normalise(&array_key))
+                .cloned()
+                .unwrap_or(Value::Array(Vec::new()));
+            let entry = table.entry(seg.name.clone()).or_insert(default);
+            let Value::Array(items) = entry else {
+                return Err(format!("`{}` is not an array", display_key(&array_key)));
+            };
+            let len = items.len();
+            let Some(item) = items.get_mut(i) else {
+                return Err(format!(
+                    "index {i} is out of range: `{}` has {len} entries",
+                    display_key(&array_key)
+                ));
+            };
+            if rest.is_empty() {
+                *item = value;
+                Ok(())
+            } else {
+                match item {
+                    Value::Table(t) => set_key(t, rest, &here, value, schema),
+                    other => Err(format!("`{shown}` is a {}, not a table", other.type_str())),
+                }
+            }
+        }
+    }
+}
+
+fn display_key(segments: &[Segment]) -> String {
+    segments
+        .iter()
+        .map(|s| match s.index {
+            Some(i) => format!("{}[{i}]", s.name),
+            None => s.name.clone(),
+        })
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
+/// The value of `--set KEY=VALUE`: VALUE as a TOML value, or else as a string.
+fn parse_value(text: &str) -> Value {
+    toml::from_str::<Table>(&format!("v = {text}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(text.to_owned()))
+}
+
+/// The leaves a user gave (values that are not tables, elements of arrays of tables entered).
+fn leaves(table: &Table, prefix: &str, out: &mut Vec<(String, Value)>) {
+    for (k, v) in table {
+        let path = join(prefix, k);
+        match v {
+            Value::Table(t) => leaves(t, &path, out),
+            Value::Array(items) if items.iter().all(Value::is_table) && !items.is_empty() => {
+                for (i, item) in items.iter().enumerate() {
+                    if let Value::Table(t) = item {
+                        leaves(t, &format!("{path}[{i}]"), out);
+                    }
+                }
+            }
+            _ => out.push((path, v.clone())),
+        }
+    }
+}
+
+/// Most unknown keys listed one by one; the others are counted.
+pub const MAX_LISTED_UNKNOWN_KEYS: usize = 20;
+
+/// A number as a message shows it: its shortest round-trip digits, in exponent form when very
+/// small or large (`1e300`, never a 300-digit decimal).
+pub fn short_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `text` with every plain decimal number of 8 characters or more that is very small or large
+/// rewritten in exponent form (`100000000000` → `1e11`); other text is unchanged.
+pub fn short_numbers(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let starts_number = bytes[i].is_ascii_digit()
+            && (i == 0 || !(bytes[i - 1].is_ascii_alphanumeric() || b"_.".contains(&bytes[i - 1])));
+        if !starts_number {
+            let c = text[i..].chars().next().unwrap_or(' ');
+            out.push(c);
+            i += c.len_utf8();
+            continue;
+        }
+        let mut j = i;
+        while j < bytes.len() && (bytes[j].is_ascii_digit() || bytes[j] == b'.') {
+            j += 1;
+        }
+        let token = &text[i..j];
+        let followed = j < bytes.len() && (bytes[j].is_ascii_alphanumeric() || bytes[j] == b'_');
+        match token.parse::<f64>() {
+            Ok(v) if !followed && token.len() >= 8 => out.push_str(&short_number(v)),
+            _ => out.push_str(token),
+        }
+        i = j;
+    }
+    out
+}
+
+/// A TOML value as a message shows it: numbers in short form, strings quoted, long values cut.
+fn show_value(v: &Value) -> String {
+    fn write(v: &Value, out: &mut String) {
+        if out.len() > 200 {
+            return;
+        }
+        match v {
+            Value::Float(f) => out.push_str(&short_number(*f)),
+            Value::Array(items) => {
+                out.push('[');
+                for (k, item) in items.iter().enumerate() {
+                    if k > 0 {
+                        out.push_str(", ");
+                    }
+                    write(item, out);
+                }
+                out.push(']');
+            }
+            Value::Table(t) if t.is_empty() => out.push_str("{}"),
+            Value::Table(t) => {
+                out.push_str("{ ");
+                for (k, (key, item)) in t.iter().enumerate() {
+                    if k > 0 {
+                        out.push_str(", ");
+                    }
+                    out.push_str(&short_key(key));
+                    out.push_str(" = ");
+                    write(item, out);
+                }
+                out.push_str(" }");
+            }
+            other => out.push_str(&other.to_string()),
+        }
+    }
+    let mut out = String::new();
+    write(v, &mut out);
+    if out.chars().count() > 120 {
+        out = out.chars().take(100).collect::<String>() + "…";
+    }
+    out
+}
+
+/// A key as a message shows it: cut when it is very long.
+fn short_key(key: &str) -> String {
+    if key.chars().count() > 80 {
+        key.chars().take(60).collect::<String>() + "…"
+    } else {
+        key.to_owned()
+    }
+}
+
+/// The value at the dotted key `key` of `root`, if there is one.
+fn value_at<'a>(root: &'a Value, key: &str) -> Option<&'a Value> {
+    let mut v = root;
+    for seg in parse_key(key).ok()? {
+        v = v.as_table()?.get(&seg.name)?;
+        if let Some(i) = seg.index {
+            v = v.as_array()?.get(i)?;
+        }
+    }
+    Some(v)
+}
+
+/// What a value of the default's type is, in words.
+fn kind_of(default: &Value) -> String {
+    match default {
+        Value::Float(_) => "a number".into(),
+        Value::Integer(_) => "a whole number ≥ 0".into(),
+        Value::Boolean(_) => "true or false".into(),
+        Value::String(_) => "a string".into(),
+        Value::Datetime(_) => "a date".into(),
+        Value::Array(items) => {
+            let n = items.len();
+            match items.first() {
+                Some(Value::Table(t)) => format!(
+                    "an array of {n} tables, each with the keys {}",
+                    t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+                ),
+                Some(Value::Array(inner)) => {
+                    format!("an array of {n} arrays of {} numbers", inner.len())
+                }
+                _ => format!("an array of {n} numbers"),
+            }
+        }
+        Value::Table(t) => format!(
+            "a table with the keys {}",
+            t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// A type problem found by [`check_shape`]: the key, and the message after its source.
+struct ShapeProblem {
+    key: String,
+    text: String,
+}
+
+/// Compares the value given at `path` with the default's type, key by key and element by element,
+/// and records one problem per value of the wrong type or length (its children are not visited):
+/// one error per root cause, each with the full key path and its indices.
+fn check_shape(
+    given: &Value,
+    default: &Value,
+    path: &str,
+    schema: &Schema,
+    out: &mut Vec<ShapeProblem>,
+) {
+    let problem = |expected: String| ShapeProblem {
+        key: path.to_owned(),
+        text: format!("{path} = {}: expected {expected}", show_value(given)),
+    };
+    match (default, given) {
+        (Value::Float(_), Value::Float(_) | Value::Integer(_))
+        | (Value::Boolean(_), Value::Boolean(_))
+        | (Value::String(_), Value::String(_)) => {}
+        (Value::Integer(_), Value::Integer(i)) if *i >= 0 => {}
+        (Value::String(_), _) => out.push(problem(string_kind(schema, path))),
+        (Value::Array(d), Value::Array(g)) => {
+            if d.len() != g.len() {
+                out.push(problem(kind_of(default)));
+                return;
+            }
+            for (i, (d, g)) in d.iter().zip(g).enumerate() {
+                check_shape(g, d, &format!("{path}[{i}]"), schema, out);
+            }
+        }
+        (Value::Table(d), Value::Table(g)) => {
+            for (k, g) in g {
+                let key = join(path, k);
+                match d.get(k) {
+                    Some(d) => check_shape(g, d, &key, schema, out),
+                    None => {
+                        let segments = parse_key(&key).unwrap_or_default();
+                        out.push(ShapeProblem {
+                            key: key.clone(),
+                            text: format!(
+                                "unknown key `{}` (the nearest valid key is `{}`)",
+                                short_key(&key),
+                                schema.nearest(&segments)
+                            ),
+                        });
+                    }
+                }
+            }
+            // The tables of an array (links, placements) have no defaults of their own.
+            if path.ends_with(']') {
+                let missing: Vec<&str> = d
+                    .keys()
+                    .filter(|k| !g.contains_key(*k))
+                    .map(String::as_str)
+                    .collect();
+                if !missing.is_empty() {
+                    out.push(problem(format!(
+                        "{} (missing {})",
+                        kind_of(default),
+                        missing.join(", ")
+                    )));
+                }
+            }
+        }
+        _ => out.push(problem(kind_of(default))),
+    }
+}
+
+/// What the string at `path` may be: the variants serde lists for an enum, or any string.
+fn string_kind(schema: &Schema, path: &str) -> String {
+    let mut trial = schema.defaults.clone();
+    let (Ok(segments), Value::Table(t)) = (parse_key(path), &mut trial) else {
+        return "a string".into();
+    };
+    if set_key(t, &segments, &[], Value::String("\u{1}".into()), schema).is_err() {
+        return "a string".into();
+    }
+    match Scenario::deserialize(trial) {
+        Ok(_) => "a string".into(),
+        Err(e) => match e.message().split_once(", expected ") {
+            Some((_, variants)) => variants.lines().next().unwrap_or_default().to_owned(),
+            None => "a string".into(),
+        },
+    }
+}
+
+/// Rewrites a serde message as a user reads it: no Rust type names, numbers in short form.
+fn plain_message(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default();
+    // "unknown variant `x`, expected `a` or `b`": the value is shown already.
+    let text = match first.split_once("unknown variant ") {
+        Some((_, rest)) => match rest.split_once(", expected ") {
+            Some((_, variants)) => format!("expected {variants}"),
+            None => first.to_owned(),
+        },
+        None => first.to_owned(),
+    };
+    short_numbers(
+        &text
+            .replace("expected f64", "expected a number")
+            .replace("expected u64", "expected a whole number ≥ 0")
+            .replace("expected a boolean", "expected true or false"),
+    )
+}
+
+/// Rewrites a TOML parser message as a user reads it: an integer beyond TOML's 64 bits is said
+/// so (not "u64 value was too large" nor "invalid type: integer … as i128" or "as u128").
+fn plain_syntax(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default();
+    let integer = first.starts_with("invalid type: integer") && first.contains(" as ");
+    if integer || first.contains("value was too large") || first.contains("value was too small") {
+        return "integer out of range: a TOML integer lies between -2^63 and 2^63 - 1 (write a \
+                number with a decimal point or an exponent for a float)"
+            .into();
+    }
+    short_numbers(first)
+}
+
+/// A parsed scenario and what is needed to say where its values came from.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The scenario, overrides applied, deserialised and validated.
+    pub scenario: Scenario,
+    source: Source,
+    offsets: BTreeMap<String, usize>,
+    overrides: Vec<(String, String)>,
+}
+
+/// Whether key `a` is `b` or lies inside it (`a.b[1].c` inside `a.b`).
+fn within(a: &str, b: &str) -> bool {
+    a == b
+        || a.strip_prefix(b)
+            .is_some_and(|r| r.starts_with('.') || r.starts_with('['))
+}
+
+impl Loaded {
+    /// The `--set` argument that gave the value of `key` (or a table or array holding it, or a
+    /// value inside it), the last one when several did.
+    fn override_of(&self, key: &str) -> Option<&str> {
+        self.overrides
+            .iter()
+            .rev()
+            .find(|(k, _)| within(key, k) || within(k, key))
+            .map(|(_, arg)| arg.as_str())
+    }
+
+    /// Whether the user gave the value of `key` (a `--set`, or the file or preset names it or a
+    /// value inside it); a value not given is the default.
+    fn given(&self, key: &str) -> bool {
+        if self.override_of(key).is_some() || self.offsets.contains_key(key) {
+            return true;
+        }
+        // A value inside it: the first key after `key.` or `key[` in order.
+        [".", "["].iter().any(|sep| {
+            let inside = format!("{key}{sep}");
+            self.offsets
+                .range(inside.clone()..)
+                .next()
+                .is_some_and(|(k, _)| k.starts_with(&inside))
+        })
+    }
+
+    /// Where the value of `key` came from: the `--set` that gave it, its position in the file, or
+    /// the file alone (a default value).
+    fn locate(&self, key: &str) -> String {
+        if let Some(arg) = self.override_of(key) {
+            return format!("--set {arg}");
+        }
+        let mut k = key.to_owned();
+        loop {
+            if let Some(&offset) = self.offsets.get(&k) {
+                return self.source.at(Some(position(&self.source.text, offset)));
+            }
+            match k.rfind(['.', '[']) {
+                Some(cut) => k.truncate(cut),
+                None => return self.source.at(None),
+            }
+        }
+    }
+
+    /// The scenario's value at `key` as a message shows it.
+    fn shown(&self, key: &str) -> Option<String> {
+        let value = Value::try_from(&self.scenario).ok()?;
+        value_at(&value, key).map(show_value)
+    }
+
+    /// A bad-input error of one value, naming where it came from.
+    pub fn bad_value(&self, key: &str, value: impl std::fmt::Display, expected: &str) -> LoadError {
+        self.invalid(vec![InvalidValue {
+            key: key.into(),
+            value: value.to_string(),
+            expected: expected.into(),
+        }])
+    }
+
+    /// The bad-input error of `errors`, each line naming where the value came from, its value in
+    /// short form and what was expected. A value the user did not give is valid by itself (the
+    /// defaults and presets are), so its error follows from one they gave: when some given value
+    /// is at fault, only those are reported (one error per root cause); otherwise the error is
+    /// blamed on the given key its expectation names (`timeline.end` for the recording
+    /// interval), or says that the value is the default.
+    pub fn invalid(&self, errors: Vec<InvalidValue>) -> LoadError {
+        let any_given = errors.iter().any(|e| self.given(&e.key));
+        let mut lines: Vec<String> = Vec::new();
+        // Defaults made invalid by values given elsewhere, grouped by what was expected.
+        let mut defaults: Vec<(String, Vec<String>)> = Vec::new();
+        for e in errors.iter().filter(|e| !any_given || self.given(&e.key)) {
+            let value = self
+                .shown(&e.key)
+                .unwrap_or_else(|| short_numbers(&e.value));
+            let expected = short_numbers(&e.expected);
+            if any_given {
+                lines.push(format!(
+                    "{}: {} = {value}: expected {expected}",
+                    self.locate(&e.key),
+                    e.key
+                ));
+            } else if let Some(cause) = self.cause_named_in(&e.expected, &e.key) {
+                lines.push(format!(
+                    "{}: {cause} = {} makes {} = {value} (the default) invalid: expected {expected}",
+                    self.locate(&cause),
+                    self.shown(&cause).unwrap_or_default(),
+                    e.key
+                ));
+            } else {
+                let item = format!("{} = {value}", e.key);
+                match defaults.iter_mut().find(|(x, _)| *x == expected) {
+                    Some((_, items)) => items.push(item),
+                    None => defaults.push((expected, vec![item])),
+                }
+            }
+        }
+        for (expected, items) in defaults {
+            let what = if items.len() == 1 {
+                "the default"
+            } else {
+                "the defaults"
+            };
+            lines.push(format!(
+                "{}: {} ({what}, made invalid by the values given): expected {expected}",
+                self.given_sources(),
+                items.join(", ")
+            ));
+        }
+        lines.dedup();
+        LoadError(lines)
+    }
+
+    /// The sources of the values given: the file or preset, and the `--set` arguments.
+    fn given_sources(&self) -> String {
+        let mut parts = Vec::new();
+        if self.source.origin != Origin::Default {
+            parts.push(self.source.at(None));
+        }
+        parts.extend(self.overrides.iter().map(|(_, arg)| format!("--set {arg}")));
+        if parts.is_empty() {
+            self.source.at(None)
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// The first key other than `key` that `text` names and the user gave.
+    fn cause_named_in(&self, text: &str, key: &str) -> Option<String> {
+        let schema = Schema::new().ok()?;
+        text.split(|c: char| !(c.is_ascii_alphanumeric() || "_.[]".contains(c)))
+            .map(|w| w.trim_matches('.'))
+            .filter(|w| w.contains('.') && *w != key)
+            .find(|w| {
+                parse_key(w).is_ok_and(|s| schema.get(&normalise(&s)).is_some()) && self.given(w)
+            })
+            .map(str::to_owned)
+    }
+
+    /// Compiles the scenario into a simulation ([`Scenario::build`]: validation, then the
+    /// placements by inverse kinematics), naming the source of any bad value.
+    pub fn build(&self) -> Result<Simulation, LoadError> {
+        self.scenario.build().map_err(|e| self.invalid(e))
+    }
+}
+
+/// Parses the source, applies the `--set KEY=VALUE` overrides and validates the scenario.
+pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
+    let schema = Schema::new().map_err(|e| LoadError(vec![format!("the scenario schema: {e}")]))?;
+    let at = |offset: Option<usize>| source.at(offset.map(|o| position(&source.text, o)));
+    // Syntax.
+    let document = DeTable::parse(&source.text).map_err(|e| {
+        LoadError::one(format!(
+            "{}: TOML syntax error: {}",
+            at(e.span().map(|s| s.start)),
+            plain_syntax(e.message())
+        ))
+    })?;
+    let mut offsets = BTreeMap::new();
+    key_offsets(document.get_ref(), "", &mut offsets);
+    let mut table = toml::from_str::<Table>(&source.text).map_err(|e| {
+        LoadError::one(format!(
+            "{}: TOML syntax error: {}",
+            at(e.span().map(|s| s.start)),
+            plain_syntax(e.message())
+        ))
+    })?;
+    // Unknown keys in the file, in the file's order: the first ones with the nearest valid key,
+    // then a count (each is found in one pass; only the listed ones are located and matched).
+    let mut unknown = Vec::new();
+    unknown_keys(&table, "", &schema, &mut unknown);
+    let mut unknown: Vec<(Option<usize>, String)> = unknown
+        .into_iter()
+        .map(|key| (offsets.get(&key).copied(), key))
+        .collect();
+    unknown.sort();
+    let mut problems: Vec<String> = unknown
+        .iter()
+        .take(MAX_LISTED_UNKNOWN_KEYS)
+        .map(|(offset, key)| {
+            let segments = parse_key(key).unwrap_or_default();
+            format!(
+                "{}: unknown key `{}` (the nearest valid key is `{}`)",
+                at(*offset),
+                short_key(key),
+                schema.nearest(&segments)
+            )
+        })
+        .collect();
+    if unknown.len() > MAX_LISTED_UNKNOWN_KEYS {
+        problems.push(format!(
+            "{}: and {} more unknown keys ({} in all)",
+            source.at(None),
+            unknown.len() - MAX_LISTED_UNKNOWN_KEYS,
+            unknown.len()
+        ));
+    }
+    // A file that does not name its scenario is named after the file.
+    if let Origin::File(path) = &source.origin {
+        if !table.contains_key("name") {
+            let stem = Path::new(path)
+                .file_stem()
+                .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned());
+            table.insert("name".into(), Value::String(stem));
+        }
+    }
+    // Overrides.
+    let mut overrides = Vec::new();
+    for arg in sets {
+        let Some((key, text)) = arg.split_once('=') else {
+            problems.push(format!("--set {arg}: expected KEY=VALUE"));
+            continue;
+        };
+        let key = key.trim();
+        let segments = match parse_key(key) {
+            Ok(s) => s,
+            Err(e) => {
+                problems.push(format!("--set {arg}: bad key `{key}`: {e}"));
+                continue;
+            }
+        };
+        if schema.get(&normalise(&segments)).is_none() {
+            problems.push(format!(
+                "--set {arg}: unknown key `{key}` (the nearest valid key is `{}`)",
+                schema.nearest(&segments)
+            ));
+            continue;
+        }
+        if let Err(e) = set_key(
+            &mut table,
+            &segments,
+            &[],
+            parse_value(text.trim()),
+            &schema,
+        ) {
+            problems.push(format!("--set {arg}: {e}"));
+            continue;
+        }
+        overrides.push((display_key(&segments), arg.clone()));
+    }
+    let mut loaded = Loaded {
+        scenario: Scenario::default(),
+        source,
+        offsets,
+        overrides,
+    };
+    if !problems.is_empty() {
+        return Err(LoadError(problems));
+    }
+    // Types, against the defaults' types: one error per value of the wrong type or length.
+    let mut shape = Vec::new();
+    check_shape(
+        &Value::Table(table.clone()),
+        &schema.defaults,
+        "",
+        &schema,
+        &mut shape,
+    );
+    if !shape.is_empty() {
+        return Err(LoadError(
+            shape
+                .iter()
+                .map(|p| format!("{}: {}", loaded.locate(&p.key), p.text))
+                .collect(),
+        ));
+    }
+    // What the types allow but the scenario does not (an unknown variant of a string, say):
+    // find the value at fault by trying each leaf alone over the defaults.
+    loaded.scenario = match Scenario::deserialize(Value::Table(table.clone())) {
+        Ok(s) => s,
+        Err(whole) => {
+            let mut all = Vec::new();
+            leaves(&table, "", &mut all);
+            let mut problems = Vec::new();
+            for (key, value) in all {
+                let mut trial = schema.defaults.clone();
+                let (Ok(segments), Value::Table(t)) = (parse_key(&key), &mut trial) else {
+                    continue;
+                };
+                if set_key(t, &segments, &[], value.clone(), &schema).is_err() {
+                    continue;
+                }
+                if let Err(e) = Scenario::deserialize(trial) {
+                    problems.push(format!(
+                        "{}: {key} = {}: {}",
+                        loaded.locate(&key),
+                        show_value(&value),
+                        plain_message(e.message())
+                    ));
+                }
+            }
+            if problems.is_empty() {
+                let text = whole.to_string().replace('\n', " ");
+                problems.push(format!(
+                    "{}: {}",
+                    loaded.source.at(None),
+                    plain_message(text.trim())
+                ));
+            }
+            return Err(LoadError(problems));
+        }
+    };
+    // Ranges and the timeline.
+    loaded.scenario.validate().map_err(|e| loaded.invalid(e))?;
+    Ok(loaded)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load_text(text: &str, sets: &[&str]) -> Result<Loaded, LoadError> {
+        let source = Source {
+            origin: Origin::File("s.toml".into()),
+            text: text.into(),
+        };
+        load(
+            source,
+            &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        )
+    }
+
+    fn message(r: Result<Loaded, LoadError>) -> String {
+        match r {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("expected an error"),
+        }
+    }
+
+    #[test]
+    fn schema_has_the_documented_keys() {
+        let s = Schema::new().expect("the schema");
+        let keys: Vec<_> = s.keys().collect();
+        for k in [
+            "object.mass",
+            "giver.strategy",
+            "receiver.load_cap",
+            "simulation.record_interval",
+            "giver.placements[].contact_height",
+            "fingers.links[].mass",
+        ] {
+            assert!(keys.contains(&k), "{k} missing from {keys:?}");
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_nearest_key() {
+        let m = message(load_text("[object]\nmas = 0.1\n", &[]));
+        assert!(m.contains("s.toml:2:1"), "{m}");
+        assert!(m.contains("`object.mass`"), "{m}");
+    }
+
+    #[test]
+    fn overrides_set_nested_and_indexed_keys() {
+        let l = load_text(
+            "",
+            &[
+                "object.mass=0.1",
+                "giver.strategy=giver-initiated",
+                "receiver.load_cap=0.03",
+                "timeline.end=8",
+                "giver.placements[1].contact_height=-0.006",
+                "object.pose[2]=0.05",
+            ],
+        )
+        .unwrap();
+        assert_eq!(l.scenario.object.mass, 0.1);
+        assert_eq!(l.scenario.receiver.load_cap, Some(0.03));
+        assert_eq!(l.scenario.timeline.end, 8.0);
+        assert_eq!(l.scenario.giver.placements[1].contact_height, -0.006);
+        assert_eq!(l.scenario.object.pose[2], 0.05);
+        assert_eq!(l.scenario.name, "s");
+    }
+
+    #[test]
+    fn wrong_type_names_key_value_and_expectation() {
+        let m = message(load_text("[object]\nmass = \"heavy\"\n", &[]));
+        assert!(m.contains("s.toml:2:1: object.mass = \"heavy\""), "{m}");
+        assert!(m.contains("expected a number"), "{m}");
+        let m = message(load_text("", &["giver.strategy=sideways"]));
+        assert!(m.contains("--set giver.strategy=sideways"), "{m}");
+        assert!(m.contains("receiver-initiated"), "{m}");
+    }
+
+    #[test]
+    fn out_of_range_value_names_its_source() {
+        let m = message(load_text("[object]\n\nmass = -1\n", &[]));
+        assert!(m.contains("s.toml:3:1: object.mass = -1"), "{m}");
+        let m = message(load_text("", &["contact.mu=-0.5"]));
+        assert!(
+            m.contains("--set contact.mu=-0.5: contact.mu = -0.5"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn long_decimals_become_short_and_other_text_stays() {
+        let long = format!("at or after t_0 ({} s)", 1e300);
+        assert_eq!(short_numbers(&long), "at or after t_0 (1e300 s)");
+        assert_eq!(short_numbers("0.000000001 and 0.0000001"), "1e-9 and 1e-7");
+        for kept in [
+            "fingers.links[1].mass = 0.007334576040682363",
+            "unknown key `k_123456789012`",
+            "1.8e19 and 2^63 - 1 and 12345",
+            "b-1000000000100000000000000ehaviour",
+        ] {
+            assert_eq!(short_numbers(kept), kept);
+        }
+        assert_eq!(short_number(-1e300), "-1e300");
+        assert_eq!(short_number(0.5), "0.5");
+    }
+
+    #[test]
+    fn a_default_made_invalid_by_a_file_value_is_not_reported_beside_it() {
+        // One NaN height makes every contact height's range NaN: one error, at the height.
+        let m = message(load_text("[object]\nheight = nan\n", &[]));
+        assert_eq!(
+            m,
+            "s.toml:2:1: object.height = NaN: expected a positive number"
+        );
+        // A valid height that leaves the default contact heights off the faces: one line.
+        let m = message(load_text("[object]\nheight = 0.001\n", &[]));
+        assert_eq!(m.lines().count(), 1, "{m}");
+        assert!(
+            m.starts_with("s.toml: giver.placements[0].contact_height = "),
+            "{m}"
+        );
+        assert!(m.contains("receiver.placements[1].contact_height"), "{m}");
+        assert!(
+            m.contains("(the defaults, made invalid by the values given)"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn syntax_error_has_line_and_column() {
+        let m = message(load_text("[object]\nmass = = 3\n", &[]));
+        assert!(m.starts_with("s.toml:2:8: TOML syntax error"), "{m}");
+    }
+}
