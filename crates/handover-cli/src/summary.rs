@@ -1,7 +1,7 @@
 //! The result of a run: the library's [`Summary`] (what `summary.json` holds) and the
 //! one-screen summary the tool prints.
 
-pub use handover::analysis::summary::{Final, Summary};
+pub use handover::scenario::summary::{Final, Summary};
 
 /// The one-screen summary printed at the end of a run.
 pub fn screen(summary: &Summary, outputs: &str) -> String {

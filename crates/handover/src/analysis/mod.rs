@@ -6,7 +6,6 @@ pub mod check;
 pub mod equilibrium;
 pub mod lyapunov;
 pub mod metrics;
-pub mod summary;
 
 pub use check::{equilibrium_check, max_speed, settle, CheckError, CheckStage};
 pub use equilibrium::{closed_loop_evaluation, one_hand_relations, two_hand_relations, Relation};

@@ -11,6 +11,7 @@
 pub mod build;
 pub mod load;
 pub mod presets;
+pub mod summary;
 pub mod validate;
 
 use crate::control::OpeningGains;

@@ -206,13 +206,14 @@ pub struct Command {
     /// The phase the policy enters now, for the event log and the summary (the receiver's
     /// `estimating` gives the cue time t_b, the giver's `open` the release time).
     pub phase: Option<PhaseChange>,
-    /// The next control instant (None: now plus the policy's control period) [s].
+    /// The next control instant (None: now plus the policy's control period; ∞: never again)
+    /// [s].
     pub next_update: Option<f64>,
 }
 
 /// A sampled hand policy of one's own: called at its control instants with what its hand
 /// senses, it returns what to do to the hand's set points.
-pub trait ControlPolicy: Send {
+pub trait ControlPolicy: Send + Sync {
     /// The interval between control instants [s] (positive, finite).
     fn control_period(&self) -> f64;
 
@@ -353,7 +354,7 @@ impl HandStrategy for PolicyDriver {
         self.calls += 1;
         self.apply(hand, m, out, &c)?;
         let next = match c.next_update {
-            Some(n) if n.is_finite() && n > m.time => {
+            Some(n) if n > m.time => {
                 (self.origin, self.ticks) = (n, 0);
                 n
             }
