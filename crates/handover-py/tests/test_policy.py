@@ -56,3 +56,44 @@ def test_algorithm_2_in_python_reproduces_fig1():
     print(f"release {s['giver_release_time']:.9f} vs {built_in['giver_release_time']:.9f}; "
           f"cue {s['receiver_cue_time']:.9f} vs {built_in['receiver_cue_time']:.9f}; "
           f"{policy.calls} calls")
+
+
+class Algorithm1:
+    """The paper's giver (receiver-initiated): from t_start f_d = eps_g m_hat + f_end, open when
+    its mass estimate m_hat falls below zero, checked every `period` seconds."""
+
+    def __init__(self, period, transfer_start=6.5, grip_slope=50.0, final_grip=0.5):
+        self.control_period = period
+        self.t_start, self.slope, self.f_end = transfer_start, grip_slope, final_grip
+        self.following = False
+
+    def update(self, obs):
+        if not self.following:
+            if obs["time"] < self.t_start:
+                return {"next_update": self.t_start}
+            self.following = True
+            return {"grip_slope": self.slope, "grip_offset": self.f_end, "phase": "following"}
+        if obs["mass_estimate"] is not None and obs["mass_estimate"] < 0.0:
+            return {"open": True}
+        return None
+
+
+def test_algorithm_1_as_a_python_giver_releases_within_its_period():
+    scenario = handover.Scenario.preset("fig1")
+    built_in = handover.run(scenario, record_interval=None).summary
+    for period in (1e-3, 1e-4):
+        s = handover.Simulator(scenario, giver=Algorithm1(period), record_interval=None
+                               ).result().summary
+        assert s["outcome"] == "handed_over"
+        lag = s["giver_release_time"] - built_in["giver_release_time"]
+        # Sampled: it opens at the first control instant after m_hat crossed zero.
+        assert 0.0 <= lag < period, (period, lag)
+        assert s["transfer_start_time"] == built_in["transfer_start_time"]
+
+
+def test_a_giver_that_never_opens_keeps_the_object():
+    scenario = handover.Scenario.preset("fig1")
+    held = handover.run(scenario.with_overrides({"giver.strategy": "hold"})).summary
+    s = handover.Simulator(scenario, giver=lambda obs: None).result().summary
+    assert s["outcome"] == held["outcome"] == "giver_kept"
+    assert s["giver_release_time"] is None
