@@ -63,3 +63,28 @@ def test_a_non_finite_command_is_an_error_naming_it():
                              receiver=lambda obs: {"grip_force": float("nan")})
     with pytest.raises(RuntimeError, match="grip_force = NaN"):
         sim.advance_to(12.0)
+
+
+def test_a_failed_simulation_raises_the_tools_exit_3_message(cli, tmp_path):
+    scenario = handover.Scenario.preset("fig1").with_overrides(
+        {"simulation.violation_limit": 1e-18})
+    with pytest.raises(RuntimeError) as e:
+        handover.run(scenario)
+    tool = subprocess.run(
+        [cli, "run", "--preset", "fig1", "--no-plots", "--no-report", "--out", str(tmp_path),
+         "--set", "simulation.violation_limit=1e-18"], capture_output=True, text=True)
+    assert tool.returncode == 3
+    assert str(e.value).startswith("the simulation failed: the simulation diverged at t = ")
+    assert f"error: {e.value}; the outputs recorded up to then are in" in tool.stderr
+
+
+def test_what_a_failed_run_recorded_stays_readable():
+    sim = handover.Simulator(handover.Scenario.preset("fig1"), receiver=Raising())
+    with pytest.raises(ZeroDivisionError):
+        sim.advance_to(12.0)
+    result = sim.result()
+    assert result.summary["termination"] == "failed"
+    assert result.summary["error"].endswith(
+        "the receiver's policy failed: ZeroDivisionError: policy gave up")
+    t = result.trajectory["t"]
+    assert 5.99 < t[-1] <= sim.time < 6.02
