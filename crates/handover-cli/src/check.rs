@@ -71,7 +71,7 @@ pub fn check(args: &ScenarioArgs) -> Result<(), CliError> {
     let clock = Instant::now();
     let stages = equilibrium_check(&loaded.scenario).map_err(|e| match e {
         CheckError::Invalid(v) => loaded.invalid(v),
-        e @ CheckError::Failed { .. } => CliError::SimulationFailed(e.to_string()),
+        e => CliError::SimulationFailed(e.to_string()),
     })?;
     let (text, failures) = report(&loaded.scenario.name, &stages);
     print!("{text}");
@@ -81,6 +81,18 @@ pub fn check(args: &ScenarioArgs) -> Result<(), CliError> {
         total - failures,
         clock.elapsed().as_secs_f64()
     );
+    let unsettled: Vec<&str> = stages
+        .iter()
+        .filter(|s| !s.settled)
+        .map(|s| s.name.as_str())
+        .collect();
+    if !unsettled.is_empty() {
+        return Err(CliError::CheckFailed(format!(
+            "{} did not settle within the stage's settling budget of simulated time; its \
+             relations include the remaining motion",
+            unsettled.join(", ")
+        )));
+    }
     if failures > 0 {
         return Err(CliError::CheckFailed(format!(
             "{failures} of {total} relations fail (tolerance {TOLERANCE:e})"

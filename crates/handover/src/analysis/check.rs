@@ -32,6 +32,17 @@ pub enum CheckError {
     /// The scenario is invalid.
     #[error("invalid scenario: {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
     Invalid(Vec<crate::scenario::InvalidValue>),
+    /// The object dropped while a stage settled: there is no equilibrium to check.
+    #[error(
+        "{stage}: the object dropped at t = {time:.6} s while the stage settled: there is no \
+         settled state whose equilibrium could be checked"
+    )]
+    Dropped {
+        /// The stage.
+        stage: String,
+        /// Time of the drop [s].
+        time: f64,
+    },
     /// A simulation failed.
     #[error("{stage}: {error}")]
     Failed {
@@ -48,7 +59,9 @@ pub fn max_speed(state: &crate::state::State) -> f64 {
 }
 
 /// Runs `sim` on from its current time in one-second pieces until every speed is below
-/// `speed` (or `limit` seconds have passed); returns whether it got below.
+/// `speed` (or `limit` seconds of simulated time, the stage's settling budget, have passed);
+/// returns whether it got below. A drop or a failure (a budget of the run among them) ends the
+/// stage with an error.
 pub fn settle(
     sim: &mut Simulation,
     speed: f64,
@@ -59,11 +72,20 @@ pub fn settle(
     sim.options.record_interval = None;
     loop {
         let report = sim.run(&mut crate::sim::NoObserver);
-        if let Termination::Failed(error) = report.termination {
-            return Err(CheckError::Failed {
-                stage: stage.into(),
-                error,
-            });
+        match report.termination {
+            Termination::Failed(error) => {
+                return Err(CheckError::Failed {
+                    stage: stage.into(),
+                    error,
+                })
+            }
+            Termination::Dropped => {
+                return Err(CheckError::Dropped {
+                    stage: stage.into(),
+                    time: report.end_time,
+                })
+            }
+            Termination::EndTime => {}
         }
         if max_speed(&sim.data.state) < speed {
             return Ok(true);

@@ -15,6 +15,9 @@ use crate::state::{ContactMode, SlipDirection};
 /// Forces this close below zero after a resolution count as zero: the consistency search's
 /// tolerance on normal forces and on the friction cone [N].
 pub const FORCE_TOLERANCE: f64 = 1e-9;
+/// A normal impulse this far below zero counts as zero in an impact's complementarity test
+/// (round-off of the impulse solve) [N·s].
+pub const IMPULSE_TOLERANCE: f64 = 1e-15;
 /// The consistency search's tolerance on slip and approach speeds [m/s].
 pub const SPEED_TOLERANCE: f64 = 1e-9;
 /// The consistency search's tolerance on slip and approach accelerations [m/s²].

@@ -83,6 +83,12 @@ impl From<&Scenario> for Options {
             settle_speed: s.settle_speed,
             drop_distance: s.drop_distance,
             violation_limit: s.violation_limit,
+            budgets: crate::sim::Budgets {
+                max_events: s.max_events,
+                max_events_per_second: s.max_events_per_second,
+                max_steps: s.max_steps,
+                max_rows: s.max_rows,
+            },
         }
     }
 }

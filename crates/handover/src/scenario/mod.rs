@@ -9,6 +9,8 @@
 pub mod build;
 pub mod validate;
 
+pub use validate::short_number;
+
 use crate::control::OpeningGains;
 use crate::model::{Link, Model};
 use crate::placement::{Placement, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS};
@@ -236,6 +238,14 @@ pub struct SimulationSpec {
     pub drop_distance: f64,
     /// Constraint violation that stops the run as diverged [m].
     pub violation_limit: f64,
+    /// Most events (mode changes, impacts, phases) in one run.
+    pub max_events: f64,
+    /// Most events per second of simulated time, counted over any 0.1 s [1/s].
+    pub max_events_per_second: f64,
+    /// Most integration steps (accepted and rejected) in one run.
+    pub max_steps: f64,
+    /// Most recorded instants (trajectory rows) in one run.
+    pub max_rows: f64,
 }
 
 impl Default for ObjectSpec {
@@ -350,6 +360,10 @@ impl Default for SimulationSpec {
             settle_speed: o.settle_speed,
             drop_distance: o.drop_distance,
             violation_limit: o.violation_limit,
+            max_events: o.budgets.max_events,
+            max_events_per_second: o.budgets.max_events_per_second,
+            max_steps: o.budgets.max_steps,
+            max_rows: o.budgets.max_rows,
         }
     }
 }

@@ -24,7 +24,8 @@ impl Rule {
             && match self {
                 Rule::Positive => v > 0.0,
                 Rule::NonNegative => v >= 0.0,
-                Rule::Finite | Rule::Angle => true,
+                Rule::Finite => true,
+                Rule::Angle => v.abs() <= MAX_ANGLE,
                 Rule::Tolerance => v > 0.0 && v < 1.0,
             }
     }
@@ -34,11 +35,15 @@ impl Rule {
             Rule::Positive => "a positive number",
             Rule::NonNegative => "a number ≥ 0",
             Rule::Finite => "a finite number",
-            Rule::Angle => "a finite angle",
+            Rule::Angle => "an angle within ±1000 rad",
             Rule::Tolerance => "a positive number below 1",
         }
     }
 }
+
+/// Largest angle accepted [rad]: beyond it the angle's sine and cosine keep no digits of its
+/// intent.
+const MAX_ANGLE: f64 = 1000.0;
 
 use Rule::{Angle, Finite, NonNegative, Positive, Tolerance};
 
@@ -187,10 +192,24 @@ const RULES: &[Entry] = &[
         |s| s.simulation.violation_limit,
         Positive,
     ),
+    Key(
+        "simulation.max_events",
+        |s| s.simulation.max_events,
+        Positive,
+    ),
+    Key(
+        "simulation.max_events_per_second",
+        |s| s.simulation.max_events_per_second,
+        Positive,
+    ),
+    Key("simulation.max_steps", |s| s.simulation.max_steps, Positive),
+    Key("simulation.max_rows", |s| s.simulation.max_rows, Positive),
+    Group(finishes),
 ];
 
-/// A value as a message shows it: plainly at ordinary magnitudes, in exponent form otherwise.
-pub(super) fn show(v: f64) -> String {
+/// A number as a message shows it: its shortest round-trip digits, plainly at ordinary
+/// magnitudes and in exponent form otherwise (`1e300`, never a 300-digit decimal).
+pub fn short_number(v: f64) -> String {
     if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
         format!("{v}")
     } else {
@@ -207,7 +226,7 @@ impl Report {
         if !ok || !value.is_finite() {
             self.0.push(InvalidValue {
                 key,
-                value: show(value),
+                value: short_number(value),
                 expected: expected.into(),
             });
         }
@@ -286,6 +305,65 @@ fn transfer_start(s: &Scenario, r: &mut Report) {
             t.receiver_contact
         ),
     );
+}
+
+/// Runs that can never finish: steps too small to advance time at the end time in floating
+/// point, more steps at the largest step size than `simulation.max_steps`, more recorded
+/// instants than `simulation.max_rows`. (Checked only when the values themselves are valid.)
+fn finishes(s: &Scenario, r: &mut Report) {
+    let (end, sim) = (s.timeline.end, &s.simulation);
+    let valid = |v: f64| v.is_finite() && v > 0.0;
+    if ![
+        end,
+        sim.max_step,
+        sim.record_interval,
+        sim.max_steps,
+        sim.max_rows,
+    ]
+    .into_iter()
+    .all(valid)
+    {
+        return;
+    }
+    if end + sim.max_step == end || sim.max_step < 1e3 * f64::EPSILON * end {
+        r.check(
+            "simulation.max_step".into(),
+            sim.max_step,
+            false,
+            format!(
+                "a step that advances time at timeline.end = {} s in floating point (at least {} s)",
+                short_number(end),
+                short_number(1e3 * f64::EPSILON * end)
+            ),
+        );
+    } else if end / sim.max_step > sim.max_steps {
+        r.check(
+            "timeline.end".into(),
+            end,
+            false,
+            format!(
+                "an end reachable within simulation.max_steps = {} steps of simulation.max_step = \
+                 {} s (at most {} s)",
+                short_number(sim.max_steps),
+                short_number(sim.max_step),
+                short_number(sim.max_steps * sim.max_step)
+            ),
+        );
+    }
+    if end / sim.record_interval > sim.max_rows {
+        r.check(
+            "simulation.record_interval".into(),
+            sim.record_interval,
+            false,
+            format!(
+                "an interval of at least {} s: at most simulation.max_rows = {} rows up to \
+                 timeline.end = {} s",
+                short_number(end / sim.max_rows),
+                short_number(sim.max_rows),
+                short_number(end)
+            ),
+        );
+    }
 }
 
 impl Scenario {

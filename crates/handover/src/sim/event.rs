@@ -122,6 +122,41 @@ pub enum SimError {
         /// What is wrong.
         reason: String,
     },
+    /// A budget that keeps the run finite ([`super::options::Budgets`]) was exceeded.
+    #[error(
+        "the run exceeded its budget {key} = {} at t = {time:.9} s{} (raise {key} to go \
+         further)",
+        crate::scenario::short_number(*.limit),
+        .contact.as_ref().map(|c| format!(" ({c})")).unwrap_or_default()
+    )]
+    Budget {
+        /// The scenario key of the budget (`simulation.max_events`, ...).
+        key: &'static str,
+        /// Its value.
+        limit: f64,
+        /// Time [s].
+        time: f64,
+        /// The contact involved: the last contact event's finger, mode change and reason, or
+        /// None when no contact event happened.
+        contact: Option<String>,
+    },
+    /// A fingertip strikes its face but no impact with non-negative normal impulses stops it
+    /// (every active set would pull), and no combination of contact modes is consistent.
+    #[error(
+        "at t = {time:.9} s finger {} strikes its face at {} m/s but no plastic impact with \
+         non-negative normal impulses stops it (every set of active contacts would pull) and no \
+         set of contact modes is consistent: the rigid contact model has no solution here",
+        .finger + 1,
+        format!("{:.3e}", .approach_velocity)
+    )]
+    UnresolvableImpact {
+        /// Time [s].
+        time: f64,
+        /// Finger index.
+        finger: usize,
+        /// Its approach velocity before the impact [m/s].
+        approach_velocity: f64,
+    },
     /// No consistent set of contact modes exists.
     #[error("no consistent set of contact modes at t = {time:.9} s")]
     InconsistentModes {
@@ -160,6 +195,8 @@ pub struct Stats {
     /// Deepest overlap of a separated fingertip with the object away from its face (an end or
     /// a corner, not modelled as contacts), at the ends of the accepted steps [m].
     pub max_unmodelled_overlap: f64,
+    /// Instants recorded (handed to the observers as samples).
+    pub samples: u64,
 }
 
 /// What a run produced besides the observers' records.

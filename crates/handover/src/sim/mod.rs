@@ -39,7 +39,7 @@ pub use event::{
     component_name, Event, EventKind, NoObserver, Observer, Report, Sample, SimError, Stats,
     Termination,
 };
-pub use options::Options;
+pub use options::{Budgets, Options};
 pub use run_state::{ReceiverSetup, RunState};
 
 use crate::closed_loop::ClosedLoop;
@@ -130,6 +130,7 @@ impl Simulation {
 
     /// One step, stage by stage; `Some` when the run ends here.
     fn step(&mut self, obs: &mut dyn Observer) -> Result<Option<Termination>, SimError> {
+        options::check_budgets(self)?;
         let bound = time_events::next(self);
         let Some(step) = integrate::attempt(self, bound)? else {
             return Ok(None); // rejected: retried with a smaller size

@@ -28,6 +28,43 @@ pub struct Options {
     pub drop_distance: f64,
     /// A position-level constraint violation beyond this stops the run as diverged [m].
     pub violation_limit: f64,
+    /// The budgets that keep a run finite.
+    pub budgets: Budgets,
+}
+
+/// Limits that keep every run finite: when one is exceeded the run stops with
+/// [`super::SimError::Budget`], keeping what it recorded so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budgets {
+    /// Most events (mode changes, impacts, phases) in one run.
+    pub max_events: f64,
+    /// Most events per second of simulated time, over any window of [`RATE_WINDOW`] [1/s].
+    pub max_events_per_second: f64,
+    /// Most integration steps (accepted and rejected) in one run.
+    pub max_steps: f64,
+    /// Most recorded instants (trajectory rows) in one run.
+    pub max_rows: f64,
+}
+
+/// The window of simulated time over which [`Budgets::max_events_per_second`] is counted [s].
+pub const RATE_WINDOW: f64 = 0.1;
+
+impl Default for Budgets {
+    fn default() -> Self {
+        Budgets {
+            max_events: 10_000.0,
+            max_events_per_second: 2_000.0,
+            max_steps: 1_000_000.0,
+            max_rows: 1_000_000.0,
+        }
+    }
+}
+
+impl Budgets {
+    /// The most events allowed within one [`RATE_WINDOW`].
+    pub fn events_per_window(&self) -> f64 {
+        (self.max_events_per_second * RATE_WINDOW).floor().max(1.0)
+    }
 }
 
 impl Default for Options {
@@ -43,6 +80,7 @@ impl Default for Options {
             settle_speed: 1e-3,
             drop_distance: 0.03,
             violation_limit: 1e-6,
+            budgets: Budgets::default(),
         }
     }
 }
@@ -62,5 +100,68 @@ impl Options {
             relative: self.relative_tolerance,
             absolute,
         }
+    }
+}
+
+/// Stops the run when one of its budgets is exceeded: the error names the budget's key, the
+/// instant and the contact of the last contact event.
+pub(super) fn check_budgets(sim: &super::Simulation) -> Result<(), super::SimError> {
+    let b = &sim.options.budgets;
+    let d = &sim.data;
+    let st = &d.stats;
+    let events = d.events.len();
+    let per_window = b.events_per_window();
+    let exceeded = if events as f64 > b.max_events {
+        Some(("simulation.max_events", b.max_events))
+    } else if events as f64 > per_window
+        && d.events[events - 1 - per_window as usize].time > d.state.time - RATE_WINDOW
+    {
+        Some(("simulation.max_events_per_second", b.max_events_per_second))
+    } else if (st.steps + st.rejected) as f64 > b.max_steps {
+        Some(("simulation.max_steps", b.max_steps))
+    } else if st.samples as f64 > b.max_rows {
+        Some(("simulation.max_rows", b.max_rows))
+    } else {
+        None
+    };
+    match exceeded {
+        None => Ok(()),
+        Some((key, limit)) => Err(super::SimError::Budget {
+            key,
+            limit,
+            time: d.state.time,
+            contact: d.events.iter().rev().find_map(contact_text),
+        }),
+    }
+}
+
+/// An event as a budget's message names its contact.
+fn contact_text(e: &super::Event) -> Option<String> {
+    use super::EventKind;
+    match e.kind {
+        EventKind::Contact {
+            finger,
+            from,
+            to,
+            reason,
+        } => Some(format!(
+            "last contact event: finger {} {} → {} ({}) at t = {:.9} s",
+            finger + 1,
+            from.name(),
+            to.name(),
+            reason.name(),
+            e.time
+        )),
+        EventKind::Impact {
+            finger,
+            normal_impulse,
+            ..
+        } => Some(format!(
+            "last contact event: an impact of finger {} (normal impulse {} N·s) at t = {:.9} s",
+            finger + 1,
+            crate::scenario::short_number(normal_impulse),
+            e.time
+        )),
+        _ => None,
     }
 }

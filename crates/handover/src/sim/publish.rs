@@ -85,6 +85,7 @@ pub(super) fn samples(
     let d = &sim.data;
     let mut tk = next;
     let mut k = (tk / interval).round();
+    let mut recorded = 0;
     while tk <= t + 1e-12 {
         let (state, q) = match step {
             Some(st) => {
@@ -106,7 +107,9 @@ pub(super) fn samples(
         });
         k += 1.0;
         tk = k * interval;
+        recorded += 1;
     }
+    sim.data.stats.samples += recorded;
     if let Some(s) = sim.data.stepper.as_mut() {
         s.next_record = Some(tk);
     }

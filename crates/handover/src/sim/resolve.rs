@@ -7,7 +7,7 @@
 use super::event::{EventKind, SimError};
 use super::locate::StepEnd;
 use super::{publish, time_events, Simulation};
-use crate::contact::law::SLIP_SLACK;
+use crate::contact::law::{IMPULSE_TOLERANCE, SLIP_SLACK, SPEED_TOLERANCE};
 use crate::contact::{ContactLaw, ContactReading, ModeReason};
 use crate::dynamics;
 use crate::dynamics::contact::clearance;
@@ -126,23 +126,129 @@ fn switch(sim: &mut Simulation, i: usize, to: ContactMode, reason: ModeReason) {
     );
 }
 
-/// An inelastic impact of the separated fingertip `i` on its face: the contact becomes rolling
-/// and impulses bring every active contact's relative velocity to zero; under Coulomb friction
-/// an impulse outside the cone makes it a sliding impact (normal impulse P with μ P against the
-/// slip) instead.
+/// An inelastic impact of the separated fingertip `i` on its face, solved as the linear
+/// complementarity problem it is: every contact taking part (the striking one and those that
+/// touch) either takes a non-negative normal impulse and ends at zero approach velocity, or takes
+/// none and ends not approaching (it separates). The active sets are tried fewest releases first
+/// (all contacts active first: the plastic impact of the striking tip with every touching
+/// contact held); the impulses bring each active contact's relative velocity to zero, and under
+/// Coulomb friction a striking impulse outside the cone makes it a sliding impact (normal
+/// impulse P with μ P against the slip) instead. When no active set with the striking contact
+/// is consistent, its approach is below the law's speed tolerance (a resting contact, not an
+/// impact): the modes are chosen by the search over combinations instead.
 fn impact(sim: &mut Simulation, i: usize) -> Result<(), SimError> {
-    let d = &sim.data;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &d.state.position, &d.state.velocity);
+    let original = sim.data.state;
+    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &original.position, &original.velocity);
     let slip = c[i].slip_velocity;
-    switch(sim, i, ContactMode::Rolling, ModeReason::Impact);
+    sim.data.state.modes[i] = ContactMode::Rolling;
+    sim.data.state.rolling_reference[i] = c[i].rolling_coordinate;
     dynamics::project_position(&sim.model, &mut sim.data.state)?;
-    let before = sim.data.state;
-    let (mut normal, mut tangential) = dynamics::project_velocity(&sim.model, &mut sim.data.state)?;
+    let positioned = sim.data.state;
+    // The touching contacts that may release (at most three: subsets by bit mask).
+    let mut others = [0usize; FINGERS];
+    let mut count = 0;
+    for j in 0..FINGERS {
+        if j != i && !original.locked[j] && original.modes[j].touching() {
+            others[count] = j;
+            count += 1;
+        }
+    }
+    for releases in 0..=count {
+        for mask in 0u32..(1 << count) {
+            if mask.count_ones() as usize != releases {
+                continue;
+            }
+            let released = |j: usize| (0..count).any(|k| mask & (1 << k) != 0 && others[k] == j);
+            if let Some(solution) = impact_with(sim, i, slip, &positioned, &released)? {
+                commit_impact(sim, i, &original, slip, solution, &released);
+                return Ok(());
+            }
+        }
+    }
+    // No active set takes the strike with non-negative impulses: the modes by the search over
+    // combinations (a resting contact), or the run stops saying so.
+    sim.data.state = original;
+    search(sim).map_err(|_| SimError::UnresolvableImpact {
+        time: original.time,
+        finger: i,
+        approach_velocity: c[i].approach_velocity,
+    })
+}
+
+/// The impact of contact `i` with the contacts `released` separated: the resolved state and the
+/// striking contact's impulses, or None when an active contact would pull or a released one
+/// would still approach.
+fn impact_with(
+    sim: &mut Simulation,
+    i: usize,
+    slip: f64,
+    positioned: &crate::state::State,
+    released: &dyn Fn(usize) -> bool,
+) -> Result<Option<ImpactSolution>, SimError> {
+    let mut state = *positioned;
+    for j in 0..FINGERS {
+        if released(j) {
+            state.modes[j] = ContactMode::Separated;
+        }
+    }
+    let before = state;
+    let (mut normal, mut tangential) = dynamics::project_velocity(&sim.model, &mut state)?;
+    let mut sliding = None;
     if tangential[i].abs() > sim.model.friction.mu() * normal[i] && normal[i] > 0.0 {
         let dir = SlipDirection::of(slip);
-        sim.data.state = before;
+        state = before;
+        state.modes[i] = ContactMode::Sliding(dir);
+        (normal, tangential) = dynamics::project_velocity(&sim.model, &mut state)?;
+        sliding = Some(dir);
+    }
+    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &state.position, &state.velocity);
+    let holds = (0..FINGERS).all(|j| {
+        if released(j) {
+            c[j].approach_velocity <= SPEED_TOLERANCE
+        } else if state.modes[j].touching() && !state.locked[j] {
+            normal[j] >= -IMPULSE_TOLERANCE
+        } else {
+            true
+        }
+    });
+    Ok(holds.then_some(ImpactSolution {
+        state,
+        sliding,
+        normal: normal[i],
+        tangential: tangential[i],
+    }))
+}
+
+/// A consistent impact: the state after it, the striking contact's slip direction if it slides,
+/// and its normal and tangential impulses [N·s].
+struct ImpactSolution {
+    state: crate::state::State,
+    sliding: Option<SlipDirection>,
+    normal: f64,
+    tangential: f64,
+}
+
+/// Applies a consistent impact and logs its mode changes and impulse.
+fn commit_impact(
+    sim: &mut Simulation,
+    i: usize,
+    original: &crate::state::State,
+    slip: f64,
+    solution: ImpactSolution,
+    released: &dyn Fn(usize) -> bool,
+) {
+    sim.data.state = *original;
+    switch(sim, i, ContactMode::Rolling, ModeReason::Impact);
+    if let Some(dir) = solution.sliding {
         switch(sim, i, ContactMode::Sliding(dir), ModeReason::Impact);
-        (normal, tangential) = dynamics::project_velocity(&sim.model, &mut sim.data.state)?;
+    }
+    for j in 0..FINGERS {
+        if released(j) {
+            switch(sim, j, ContactMode::Separated, ModeReason::Tension);
+        }
+    }
+    sim.data.state = solution.state;
+    if let Some(dir) = solution.sliding {
         // The slip is under way: its stop is a zero crossing of the slip velocity.
         sim.data.slip_armed[i] = dir.sign() * slip > SLIP_SLACK;
     }
@@ -150,11 +256,10 @@ fn impact(sim: &mut Simulation, i: usize) -> Result<(), SimError> {
         sim,
         EventKind::Impact {
             finger: i,
-            normal_impulse: normal[i],
-            tangential_impulse: tangential[i],
+            normal_impulse: solution.normal,
+            tangential_impulse: solution.tangential,
         },
     );
-    Ok(())
 }
 
 /// Searches the combinations of modes of the contacts that touch or are at zero gap, fewest
