@@ -4,7 +4,7 @@
 For the default run's trajectory.csv and events.csv (the directory given by --run) and for the
 results.csv of a small sweep (run here with --binary), each reader must:
 
-- type every numeric column as float64 (int64 for the integer columns `sample` and `steps`),
+- type every numeric column as float64 (int64 for the integer columns `sample`, `events` and `steps`),
   and every text column as text;
 - read every value back to the bits that the file's text denotes (Python's float(), which
   rounds correctly) and every empty field as missing;
@@ -37,7 +37,7 @@ import polars as pl
 # Columns that hold text; every other column is numeric.
 TEXT_PREFIXES = ("contact_mode_", "kind", "detail", "outcome", "error", "sweep_hash")
 # Columns that hold whole numbers.
-INTEGER_COLUMNS = ("sample", "steps")
+INTEGER_COLUMNS = ("sample", "events", "steps")
 
 # The small sweep (shared with the Rust tests) and its sample compared with a run.
 SWEEP = Path(__file__).resolve().parent.parent / "crates/handover-cli/tests/data/readers-sweep.toml"

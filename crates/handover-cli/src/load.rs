@@ -1151,18 +1151,13 @@ mod tests {
             m,
             "s.toml:2:1: object.height = NaN: expected a positive number"
         );
-        // A valid height that leaves the default contact heights off the faces: one line.
+        // A valid height that leaves every default contact height off the faces: one error, at
+        // the height, with the height the placements need.
         let m = message(load_text("[object]\nheight = 0.001\n", &[]));
         assert_eq!(m.lines().count(), 1, "{m}");
-        assert!(
-            m.starts_with("s.toml: giver.placements[0].contact_height = "),
-            "{m}"
-        );
-        assert!(m.contains("receiver.placements[1].contact_height"), "{m}");
-        assert!(
-            m.contains("(the defaults, made invalid by the values given)"),
-            "{m}"
-        );
+        assert!(m.starts_with("s.toml:2:1: object.height = 0.001: "), "{m}");
+        assert!(m.contains("at least 0.0199299 m"), "{m}");
+        assert!(!m.contains("contact_height"), "{m}");
     }
 
     #[test]

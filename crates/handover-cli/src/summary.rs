@@ -55,6 +55,11 @@ pub struct Summary {
     /// Deepest overlap of a separated fingertip with the object off its face (an end or a
     /// corner, not modelled as contacts; 0 when none) [m].
     pub max_unmodelled_overlap: f64,
+    /// Fingers (1–4) that touch the object at the end with less than 1 % of the contact force
+    /// on it: grazing contacts, which do not hold it ([`RunMetrics::grazing`]).
+    pub grazing_fingers: Vec<usize>,
+    /// Events of the run (the rows of events.csv).
+    pub events: u64,
     /// Accepted integration steps.
     pub steps: u64,
     /// Evaluations of the dynamics.
@@ -102,6 +107,11 @@ impl Summary {
             max_force_angle_deg: m.max_force_angle_deg(),
             max_constraint_violation: m.max_constraint_violation,
             max_unmodelled_overlap: m.max_unmodelled_overlap,
+            grazing_fingers: (0..FINGERS)
+                .filter(|&i| m.grazing[i])
+                .map(|i| i + 1)
+                .collect(),
+            events: m.events,
             steps: m.steps,
             evaluations: m.evaluations,
             wall_time_s,

@@ -271,7 +271,9 @@ fn messages_have_no_serde_internals() {
         "{err}"
     );
     assert!(!err.contains("struct") && !err.contains("Spec"), "{err}");
-    let err = set_errors("giver.placements[1].orientation=1e300").join("\n");
+    // (An orientation of 1e300 is refused as an angle now: 10 rad is a valid angle that the
+    // finger cannot reach.)
+    let err = set_errors("giver.placements[1].orientation=10").join("\n");
     assert!(err.contains("elbow = \"positive\""), "{err}");
     assert!(!err.contains("Positive"), "{err}");
     let err = set_errors("receiver.behaviour=2").join("\n");

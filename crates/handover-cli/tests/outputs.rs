@@ -200,7 +200,14 @@ fn sweep_results_floats_read_as_floats_and_match_the_run_of_the_same_sample() {
         "results.csv",
         &header,
         &rows,
-        &["sample", "outcome", "error", "steps", "sweep_hash"],
+        &[
+            "sample",
+            "outcome",
+            "error",
+            "events",
+            "steps",
+            "sweep_hash",
+        ],
     );
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     assert_eq!(&rows[0][col("receiver.load_cap")], "0.0");
@@ -226,6 +233,7 @@ fn sweep_results_floats_read_as_floats_and_match_the_run_of_the_same_sample() {
         ("receiver_cue_time [s]", "receiver_cue_time"),
         ("end_time [s]", "end_time"),
         ("max_constraint_violation [m]", "max_constraint_violation"),
+        ("max_unmodelled_overlap [m]", "max_unmodelled_overlap"),
     ] {
         assert_eq!(field_bits(&r[col(column)]), bits(&s[key]), "{column}");
     }
@@ -236,5 +244,9 @@ fn sweep_results_floats_read_as_floats_and_match_the_run_of_the_same_sample() {
     assert_eq!(
         r[col("steps")].parse::<u64>().unwrap(),
         s["steps"].as_u64().unwrap()
+    );
+    assert_eq!(
+        r[col("events")].parse::<u64>().unwrap(),
+        s["events"].as_u64().unwrap()
     );
 }

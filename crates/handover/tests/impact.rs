@@ -1,7 +1,10 @@
-//! Impacts and budgets: a plastic impact never pulls (its normal impulses are non-negative
-//! across random scenarios), a contact that would close and open at the same place is resolved
-//! or stops the run with a named cause, and every run is finite.
+//! Impacts, budgets and outcomes: a plastic impact never pulls (its normal impulses are
+//! non-negative across random scenarios), a contact that would close and open at the same place
+//! is resolved or stops the run with a named cause, every run is finite, and a grazing giver
+//! finger does not keep the object.
 
+use handover::analysis::{Outcome, RunMetrics};
+use handover::closed_loop::ClosedLoop;
 use handover::scenario::{BehaviourSpec, FrictionKind, Scenario};
 use handover::sim::{EventKind, NoObserver, Report, SimError, Termination};
 use handover::strategy::{GiverStrategyKind, SplitMix64};
@@ -174,4 +177,43 @@ fn values_that_never_finish_are_refused() {
         "giver.placements[0].orientation",
     );
     assert!(Scenario::default().validate().is_ok());
+}
+
+#[test]
+fn a_giver_finger_that_grazes_does_not_keep_the_object() {
+    // From a wide random sweep: the giver-initiated giver has opened; its finger 2 still
+    // brushes the object with a few tens of mN while the slow receiver grips it with ~19 N.
+    let mut s = Scenario::default();
+    s.giver.strategy = GiverStrategyKind::GiverInitiated;
+    s.receiver.behaviour = BehaviourSpec::Slow;
+    s.contact.friction = FrictionKind::Coulomb;
+    s.contact.mu = 0.9283309382892189;
+    s.object.mass = 0.21772364384705276;
+    s.object.width = 0.02207855204995189;
+    s.giver.grip_force = 5.860295374177494;
+    s.giver.grip_slope = 17.462138660071393;
+    s.giver.final_grip = 0.3653602986500345;
+    s.receiver.initial_grip = 0.47934956151759267;
+    s.receiver.grip_slope = 40.75324672113098;
+    s.receiver.load_rate = 0.1864890355311204;
+    s.receiver.grip_force = 0.1761659056614615;
+    s.receiver.cue_threshold = 0.010493843108372617;
+    s.controller.damping = 0.0003575917102917284;
+    s.timeline.transfer_duration = 0.9084716232542236;
+    let mut sim = s.build().expect("valid");
+    sim.options.record_interval = None;
+    let report = sim.run(&mut NoObserver);
+    let m = RunMetrics::of(&sim, &report);
+    // The forces at the end, recomputed: finger 2 touches with under 1 % of the contact force.
+    let st = sim.data.state;
+    let e = ClosedLoop::at(&sim.model, &sim.data.hands, &st)
+        .expect("evaluation")
+        .evaluation;
+    let force = |i: usize| e.normal_force[i].hypot(e.tangential_force[i]);
+    assert!(st.modes[1].touching() && !st.modes[0].touching());
+    assert!(force(1) > 0.0 && force(1) < 0.01 * (force(1) + force(2) + force(3)));
+    assert!(force(2) > 1.0 && force(3) > 1.0, "the receiver grips");
+    assert_eq!(m.grazing, [false, true, false, false]);
+    assert_eq!(m.outcome, Some(Outcome::HandedOver));
+    assert_eq!(m.events, report.events.len() as u64);
 }

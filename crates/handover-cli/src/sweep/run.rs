@@ -26,7 +26,7 @@ fn value_cell(v: &toml::Value) -> String {
 }
 
 /// The result columns after the varied keys.
-pub const RESULT_COLUMNS: [&str; 14] = [
+pub const RESULT_COLUMNS: [&str; 16] = [
     "outcome",
     "error",
     "giver_release_time [s]",
@@ -39,6 +39,8 @@ pub const RESULT_COLUMNS: [&str; 14] = [
     "max_force_angle_3 [deg]",
     "max_force_angle_4 [deg]",
     "max_constraint_violation [m]",
+    "max_unmodelled_overlap [m]",
+    "events",
     "steps",
     "end_time [s]",
 ];
@@ -78,6 +80,8 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
             cell(angles[2]),
             cell(angles[3]),
             cell(Some(m.max_constraint_violation)),
+            cell(Some(m.max_unmodelled_overlap)),
+            m.events.to_string(),
             m.steps.to_string(),
             cell(Some(m.end_time)),
         ])

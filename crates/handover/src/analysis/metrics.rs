@@ -15,7 +15,8 @@ pub enum Outcome {
     /// The giver's fingers no longer touch the object and the receiver holds it at rest at the
     /// end.
     HandedOver,
-    /// The giver's fingers still touch the object at the end.
+    /// A giver finger still holds the object at the end: it touches and carries at least
+    /// [`HOLDING_SHARE`] of the contact force on the object.
     GiverKept,
     /// The object left the hands.
     Dropped,
@@ -35,7 +36,29 @@ impl Outcome {
     }
 }
 
-/// Classifies a finished run from its simulated state (None when the run failed).
+/// A touching finger holds the object when the magnitude of its contact force √(f_i² + λ_i²) is
+/// at least this share of the sum of the magnitudes of every contact's force on the object; a
+/// touching finger below it grazes [-].
+pub const HOLDING_SHARE: f64 = 0.01;
+
+/// Per finger, at the end of the run: whether it touches and carries less than
+/// [`HOLDING_SHARE`] of the contact force on the object (a grazing contact).
+pub fn grazing(sim: &Simulation) -> [bool; FINGERS] {
+    let s = &sim.data.state;
+    let Ok(c) = crate::closed_loop::ClosedLoop::at(&sim.model, &sim.data.hands, s) else {
+        return [false; FINGERS];
+    };
+    let e = &c.evaluation;
+    let force = |i: usize| e.normal_force[i].hypot(e.tangential_force[i]);
+    let total: f64 = (0..FINGERS)
+        .filter(|&i| s.modes[i].touching())
+        .map(force)
+        .sum();
+    std::array::from_fn(|i| s.modes[i].touching() && force(i) < HOLDING_SHARE * total)
+}
+
+/// Classifies a finished run from its simulated state (None when the run failed): the contacts
+/// and their forces at the end (a grazing giver finger does not keep the object).
 pub fn outcome(sim: &Simulation, report: &Report) -> Option<Outcome> {
     match report.termination {
         Termination::Failed(_) => return None,
@@ -46,10 +69,11 @@ pub fn outcome(sim: &Simulation, report: &Report) -> Option<Outcome> {
     let touching = |i: usize| s.modes[i].touching();
     let at_rest = s.object_velocity().norm() < sim.options.settle_speed
         && s.object_angular_velocity().abs() < sim.options.settle_speed;
-    let giver_touches = touching(0) || touching(1);
+    let grazes = grazing(sim);
+    let giver_holds = (0..2).any(|i| touching(i) && !grazes[i]);
     let receiver_holds = touching(2) && touching(3);
-    // From the simulated contacts; the strategy's phase names nothing here.
-    Some(if giver_touches {
+    // From the simulated contacts and forces; the strategy's phase names nothing here.
+    Some(if giver_holds {
         Outcome::GiverKept
     } else if receiver_holds && at_rest {
         Outcome::HandedOver
@@ -108,6 +132,11 @@ pub struct RunMetrics {
     pub max_constraint_violation: f64,
     /// Deepest overlap of a separated fingertip with the object off its face [m].
     pub max_unmodelled_overlap: f64,
+    /// Per finger 1–4: touching at the end with less than [`HOLDING_SHARE`] of the contact force
+    /// (false when the run failed).
+    pub grazing: [bool; FINGERS],
+    /// Events of the run.
+    pub events: u64,
     /// Accepted steps.
     pub steps: u64,
     /// Evaluations of the dynamics.
@@ -169,6 +198,12 @@ impl RunMetrics {
             max_force_angle: report.stats.max_force_angle,
             max_constraint_violation: report.stats.max_constraint_violation,
             max_unmodelled_overlap: report.stats.max_unmodelled_overlap,
+            grazing: if failed {
+                [false; FINGERS]
+            } else {
+                grazing(sim)
+            },
+            events: report.events.len() as u64,
             steps: report.stats.steps,
             evaluations: report.stats.evaluations,
             end_time: report.end_time,

@@ -210,8 +210,8 @@ impl Scenario {
             .unwrap_or(0);
         match (explicit, r.joint_angles) {
             (true, Some(angles)) => format!(
-                "at t = {time:.6} s: receiver.joint_angles[{k}] = {:?}: expected {reason}",
-                angles[k]
+                "at t = {time:.6} s: receiver.joint_angles[{k}] = {}: expected {reason}",
+                super::angles_text(&angles[k])
             ),
             _ => format!(
                 "at t = {time:.6} s: receiver.placements[{k}] = {}: expected a placement the \

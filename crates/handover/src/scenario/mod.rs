@@ -401,7 +401,22 @@ pub struct InvalidValue {
 /// A placement as a message shows it.
 pub(crate) fn placement_text(p: &Placement) -> String {
     format!(
-        "{{ contact_height = {}, orientation = {}, elbow = {:?} }}",
-        p.contact_height, p.orientation, p.elbow
+        "{{ contact_height = {}, orientation = {}, elbow = \"{}\" }}",
+        short_number(p.contact_height),
+        short_number(p.orientation),
+        match p.elbow {
+            crate::model::Elbow::Positive => "positive",
+            crate::model::Elbow::Negative => "negative",
+        }
+    )
+}
+
+/// Joint angles as a message shows them: `[q1, q2, q3]` in short numbers.
+pub(crate) fn angles_text(q: &[f64; 3]) -> String {
+    format!(
+        "[{}, {}, {}]",
+        short_number(q[0]),
+        short_number(q[1]),
+        short_number(q[2])
     )
 }

@@ -59,18 +59,13 @@ use Entry::{Group, Key};
 /// The rules, in the order of the schema (the order in which problems are reported).
 const RULES: &[Entry] = &[
     Key("object.mass", |s| s.object.mass, Positive),
-    Key("object.width", |s| s.object.width, Positive),
+    Group(width),
     Key("object.height", |s| s.object.height, Positive),
     Key("object.inertia", |s| s.object.inertia, Positive),
     Group(pose),
     Group(links),
     Key("fingers.tip_radius", |s| s.fingers.tip_radius, Positive),
-    Key("fingers.base_spacing", |s| s.fingers.base_spacing, Finite),
-    Key(
-        "fingers.receiver_height",
-        |s| s.fingers.receiver_height,
-        Finite,
-    ),
+    Group(spacings),
     Key("contact.mu", |s| s.contact.mu, NonNegative),
     Key("controller.damping", |s| s.controller.damping, NonNegative),
     Key(
@@ -217,6 +212,15 @@ pub fn short_number(v: f64) -> String {
     }
 }
 
+/// `v` to 6 significant digits (a bound as a message shows it).
+fn rounded(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(5 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
 /// The problems found so far.
 struct Report(Vec<InvalidValue>);
 
@@ -264,20 +268,106 @@ fn load_cap(s: &Scenario, r: &mut Report) {
     }
 }
 
+/// Distances are accepted up to this many reaches of a finger (the sum of its link lengths):
+/// beyond, the geometry overflows or no finger could ever reach [-].
+const REACHES: f64 = 10.0;
+
+/// A finger's reach: the sum of its link lengths, when they are valid [m].
+fn reach(s: &Scenario) -> Option<f64> {
+    let l: f64 = s.fingers.links.iter().map(|l| l.length).sum();
+    (l.is_finite() && l > 0.0).then_some(l)
+}
+
+fn distance(s: &Scenario, r: &mut Report, key: &str, v: f64, positive: bool) {
+    let rule = if positive { Positive } else { Finite };
+    let Some(reach) = reach(s).filter(|_| rule.holds(v)) else {
+        return r.rule(key.into(), v, rule);
+    };
+    let bound = REACHES * reach;
+    r.check(
+        key.into(),
+        v,
+        v.abs() <= bound,
+        format!(
+            "a distance within {} m (ten reaches of a finger, its links' {} m)",
+            short_number(rounded(bound)),
+            short_number(rounded(reach))
+        ),
+    );
+}
+
+fn width(s: &Scenario, r: &mut Report) {
+    distance(s, r, "object.width", s.object.width, true);
+}
+
+fn spacings(s: &Scenario, r: &mut Report) {
+    distance(s, r, "fingers.base_spacing", s.fingers.base_spacing, false);
+    distance(
+        s,
+        r,
+        "fingers.receiver_height",
+        s.fingers.receiver_height,
+        false,
+    );
+}
+
 fn placements(s: &Scenario, r: &mut Report) {
-    let half = 0.5 * s.object.height;
+    let height = s.object.height;
+    let half = 0.5 * height;
     let hands = [
         ("giver", &s.giver.placements, &s.giver.joint_angles),
         ("receiver", &s.receiver.placements, &s.receiver.joint_angles),
     ];
+    // The contact heights are checked against a valid height only (an invalid one is reported
+    // on its own key); when several fall off the face at once, the height is the one cause.
+    let valid_height = height.is_finite() && height > 0.0;
+    let off: Vec<f64> = hands
+        .iter()
+        .flat_map(|(_, p, _)| p.iter())
+        .map(|p| p.contact_height)
+        .filter(|y| y.is_nan() || y.abs() > half)
+        .collect();
+    let all_finite = hands
+        .iter()
+        .flat_map(|(_, p, _)| p.iter())
+        .all(|p| p.contact_height.is_finite());
+    let one_cause = valid_height && off.len() > 1 && all_finite;
+    if one_cause {
+        let needed = 2.0
+            * hands
+                .iter()
+                .flat_map(|(_, p, _)| p.iter())
+                .map(|p| p.contact_height.abs())
+                .fold(0.0, f64::max);
+        r.check(
+            "object.height".into(),
+            height,
+            false,
+            format!(
+                "a height that holds the placements' contact heights on the faces (at least {} m)",
+                short_number(rounded(needed))
+            ),
+        );
+    }
     for (hand, placements, _) in hands {
         for (k, p) in placements.iter().enumerate() {
-            r.check(
-                format!("{hand}.placements[{k}].contact_height"),
-                p.contact_height,
-                p.contact_height.abs() <= half,
-                format!("a height on the face, within ±h_o/2 = ±{half} m"),
-            );
+            if valid_height && !one_cause {
+                r.check(
+                    format!("{hand}.placements[{k}].contact_height"),
+                    p.contact_height,
+                    p.contact_height.abs() <= half,
+                    format!(
+                        "a height on the face, within ±h_o/2 = ±{} m",
+                        short_number(half)
+                    ),
+                );
+            } else if !valid_height {
+                r.rule(
+                    format!("{hand}.placements[{k}].contact_height"),
+                    p.contact_height,
+                    Finite,
+                );
+            }
             r.rule(
                 format!("{hand}.placements[{k}].orientation"),
                 p.orientation,
@@ -302,7 +392,7 @@ fn transfer_start(s: &Scenario, r: &mut Report) {
         s.receiver.behaviour == BehaviourSpec::None || t.transfer_start >= t.receiver_contact,
         format!(
             "a time at or after timeline.receiver_contact ({} s)",
-            t.receiver_contact
+            short_number(t.receiver_contact)
         ),
     );
 }

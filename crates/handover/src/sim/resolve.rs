@@ -7,7 +7,7 @@
 use super::event::{EventKind, SimError};
 use super::locate::StepEnd;
 use super::{publish, time_events, Simulation};
-use crate::contact::law::{IMPULSE_TOLERANCE, SLIP_SLACK, SPEED_TOLERANCE};
+use crate::contact::law::{GAP_TOLERANCE, IMPULSE_TOLERANCE, SLIP_SLACK, SPEED_TOLERANCE};
 use crate::contact::{ContactLaw, ContactReading, ModeReason};
 use crate::dynamics;
 use crate::dynamics::contact::clearance;
@@ -37,6 +37,18 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
     for _ in 0..REPAIR_ROUNDS {
         match violation(sim)? {
             None => {
+                if driven_resting_contact(sim)? {
+                    // A separated contact at zero gap, not approaching after an impact, that the
+                    // others drive into its face: a resting contact, not another impact. Its mode
+                    // (and the others') by the search; where none is consistent the state stays
+                    // as repaired (the run's event budgets bound what follows).
+                    let repaired = sim.data.state;
+                    if search(sim).is_err() {
+                        sim.data.state = repaired;
+                    } else {
+                        changed = true;
+                    }
+                }
                 report_overlaps(sim);
                 return Ok(changed);
             }
@@ -59,6 +71,32 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
     // The one-at-a-time repair cycles: search the combinations.
     search(sim)?;
     Ok(true)
+}
+
+/// Whether an unlocked separated contact on its face, at zero gap and not moving apart, is
+/// driven into the face (the law's separated mode inconsistent there).
+fn driven_resting_contact(sim: &mut Simulation) -> Result<bool, SimError> {
+    let law = sim.law();
+    let st = sim.data.state;
+    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &st.position, &st.velocity);
+    let at_rest = |i: usize| {
+        !st.locked[i]
+            && st.modes[i] == ContactMode::Separated
+            && c[i].gap.abs() <= GAP_TOLERANCE
+            && c[i].point_in_object.y.abs() <= law.half_height
+            && c[i].approach_velocity >= -SPEED_TOLERANCE
+    };
+    if !(0..FINGERS).any(at_rest) {
+        return Ok(false);
+    }
+    let s = sim.evaluate_now()?;
+    Ok((0..FINGERS).any(|i| {
+        at_rest(i)
+            && !law.consistent(
+                ContactMode::Separated,
+                &ContactReading::of(&s.evaluation, i),
+            )
+    }))
 }
 
 /// The strategies' guards that are negative: their phase changes.
