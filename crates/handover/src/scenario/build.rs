@@ -83,6 +83,12 @@ impl From<&Scenario> for Options {
             settle_speed: s.settle_speed,
             drop_distance: s.drop_distance,
             violation_limit: s.violation_limit,
+            budgets: crate::sim::Budgets {
+                max_events: s.max_events,
+                max_events_per_second: s.max_events_per_second,
+                max_steps: s.max_steps,
+                max_rows: s.max_rows,
+            },
         }
     }
 }
@@ -204,8 +210,8 @@ impl Scenario {
             .unwrap_or(0);
         match (explicit, r.joint_angles) {
             (true, Some(angles)) => format!(
-                "at t = {time:.6} s: receiver.joint_angles[{k}] = {:?}: expected {reason}",
-                angles[k]
+                "at t = {time:.6} s: receiver.joint_angles[{k}] = {}: expected {reason}",
+                super::angles_text(&angles[k])
             ),
             _ => format!(
                 "at t = {time:.6} s: receiver.placements[{k}] = {}: expected a placement the \
