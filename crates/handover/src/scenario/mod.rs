@@ -14,7 +14,7 @@ pub mod presets;
 pub mod summary;
 pub mod validate;
 
-pub use validate::short_number;
+pub use load::short_number;
 
 use crate::control::OpeningGains;
 use crate::model::{Link, Model};

@@ -1,7 +1,7 @@
 //! Validation of a scenario as a table of rules: each key with the rule its value must meet.
 //! Every problem is reported, each with its dotted key, its value and what was expected.
 
-use super::{BehaviourSpec, InvalidValue, Scenario};
+use super::{short_number, BehaviourSpec, InvalidValue, Scenario};
 
 /// What a value must be. Every rule also requires a finite number.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -201,16 +201,6 @@ const RULES: &[Entry] = &[
     Key("simulation.max_rows", |s| s.simulation.max_rows, Positive),
     Group(finishes),
 ];
-
-/// A number as a message shows it: its shortest round-trip digits, plainly at ordinary
-/// magnitudes and in exponent form otherwise (`1e300`, never a 300-digit decimal).
-pub fn short_number(v: f64) -> String {
-    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
 
 /// `v` to 6 significant digits (a bound as a message shows it).
 fn rounded(v: f64) -> f64 {
