@@ -157,12 +157,25 @@ fn measure_event_free_interval(
 fn accepted_steps_between_events_do_not_allocate() {
     // The one-hand hold, and two stretches of the paper's Fig. 1: the giver alone before the
     // receiver's contact at 5.5 s, and all four fingers in contact while the load moves
-    // (between the transfer start at 6.5 s and the giver's release at about 7.03 s).
+    // (between the transfer start at 6.5 s and the giver's release at about 7.03 s); after the
+    // release, the receiver alone with the opened giver's fingers awake (no sleeping: they
+    // would fall asleep at about 7.8 s and 9.35 s, events), and with both of them asleep.
+    let awake = || {
+        let mut sim = fig1();
+        sim.options.sleep = false;
+        sim
+    };
     let cases = [
         ("one hand, [0.5, 3] s", one_hand(), 0.5, 3.0),
         ("fig1, giver alone, [1, 5.4] s", fig1(), 1.0, 5.4),
         ("fig1, four fingers, [6.6, 7.0] s", fig1(), 6.6, 7.0),
-        ("fig1, receiver alone, [7.2, 12] s", fig1(), 7.2, 12.0),
+        ("fig1, receiver alone, [7.2, 12] s", awake(), 7.2, 12.0),
+        (
+            "fig1, receiver alone, giver asleep, [9.4, 12] s",
+            fig1(),
+            9.4,
+            12.0,
+        ),
     ];
     for (name, sim, from, to) in cases {
         let (info, steps, report) = measure_event_free_interval(sim, from, to);

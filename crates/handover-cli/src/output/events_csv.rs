@@ -25,13 +25,14 @@ pub const EVENTS_HEADER: [&str; 3 + 2 * FINGERS] = [
 /// The event file.
 pub struct EventsCsv;
 
-/// The `kind` column: `phase`, `contact`, `impact`, `overlap` or `dropped`.
+/// The `kind` column: `phase`, `contact`, `impact`, `overlap`, `sleep` or `dropped`.
 pub fn event_kind(kind: &EventKind) -> &'static str {
     match kind {
         EventKind::Phase(_) => "phase",
         EventKind::Contact { .. } => "contact",
         EventKind::Impact { .. } => "impact",
         EventKind::Overlap { .. } => "overlap",
+        EventKind::Sleep { .. } => "sleep",
         EventKind::Dropped => "dropped",
     }
 }
@@ -67,6 +68,7 @@ pub fn event_detail(kind: &EventKind) -> String {
             "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
             finger + 1
         ),
+        EventKind::Sleep { finger, change } => format!("finger {}: {}", finger + 1, change.name()),
         EventKind::Dropped => "the object left the hands".into(),
     }
 }

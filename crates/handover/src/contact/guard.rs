@@ -30,7 +30,13 @@ pub enum Guard {
     Giver,
     /// The receiver's strategy guard (Algorithm 2: the haptic cue).
     Receiver,
+    /// Clearance of a sleeping fingertip from the object's outline less [`WAKE_CLEARANCE`]: the
+    /// object has come near enough for the finger to wake.
+    Wake(usize),
 }
+
+/// A sleeping finger wakes when its tip comes this close to the object's outline [m].
+pub const WAKE_CLEARANCE: f64 = 0.004;
 
 /// The direction of a zero crossing that fires a guard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,19 +45,22 @@ pub enum Direction {
     PositiveToNegative,
 }
 
-/// Number of guards: five per contact and one per strategy.
-pub const GUARDS: usize = 5 * FINGERS + 2;
+/// Number of guards: five per contact, one per strategy, then one wake guard per finger.
+pub const GUARDS: usize = 6 * FINGERS + 2;
 const INACTIVE: f64 = f64::INFINITY;
 
 impl Guard {
     /// Every guard, in slot order: per finger tension, cone, slip stop, off face, clearance;
-    /// then the giver's and the receiver's.
+    /// then the giver's and the receiver's; then each finger's wake guard.
     pub fn all() -> impl Iterator<Item = Guard> {
         (0..GUARDS).map(Guard::from_slot)
     }
 
     /// The guard in slot `k` of [`GuardValues`].
     pub fn from_slot(k: usize) -> Guard {
+        if k >= 5 * FINGERS + 2 {
+            return Guard::Wake(k - 5 * FINGERS - 2);
+        }
         match (k / 5, k % 5) {
             (FINGERS, 0) => Guard::Giver,
             (FINGERS, _) => Guard::Receiver,
@@ -73,6 +82,7 @@ impl Guard {
             Guard::Clearance(i) => 5 * i + 4,
             Guard::Giver => 5 * FINGERS,
             Guard::Receiver => 5 * FINGERS + 1,
+            Guard::Wake(i) => 5 * FINGERS + 2 + i,
         }
     }
 
@@ -86,6 +96,7 @@ impl Guard {
             Guard::Clearance(_) => "clearance",
             Guard::Giver => "giver",
             Guard::Receiver => "receiver",
+            Guard::Wake(_) => "wake",
         }
     }
 
@@ -96,7 +107,8 @@ impl Guard {
             | Guard::Cone(i)
             | Guard::SlipStop(i)
             | Guard::OffFace(i)
-            | Guard::Clearance(i) => Some(i),
+            | Guard::Clearance(i)
+            | Guard::Wake(i) => Some(i),
             Guard::Giver | Guard::Receiver => None,
         }
     }
@@ -125,6 +137,7 @@ impl Guard {
             Guard::Cone(_) => mode == ContactMode::Rolling && at.law.mu.is_finite(),
             Guard::SlipStop(i) => matches!(mode, ContactMode::Sliding(_)) && at.slip_armed[i],
             Guard::Clearance(i) => !mode.touching() && !at.state.locked[i],
+            Guard::Wake(i) => at.sleeping[i],
             Guard::Giver | Guard::Receiver => true,
         }
     }
@@ -154,6 +167,9 @@ impl Guard {
             Guard::Clearance(i) if !state.modes[i].touching() && !state.locked[i] => {
                 Some(law.clearance_margin(clearance(at.model, i, &e.contacts[i])))
             }
+            Guard::Wake(i) if at.sleeping[i] => {
+                Some(clearance(at.model, i, &e.contacts[i]) - WAKE_CLEARANCE)
+            }
             Guard::Giver => at.giver.guard(&at.closed_loop.control[0]),
             Guard::Receiver => at
                 .receiver
@@ -182,6 +198,8 @@ pub struct GuardInputs<'a> {
     pub receiver: Option<&'a Receiver>,
     /// Per contact: whether its slip has begun.
     pub slip_armed: &'a [bool; FINGERS],
+    /// Per finger: whether it sleeps (see [`crate::sim::RunState::sleeping`]).
+    pub sleeping: &'a [bool; FINGERS],
 }
 
 /// The values of every guard at one state, by slot.
@@ -201,6 +219,7 @@ impl GuardValues {
                 Guard::SlipStop(i),
                 Guard::OffFace(i),
                 Guard::Clearance(i),
+                Guard::Wake(i),
             ];
             for guard in contact {
                 if guard.applies(mode, inputs) {

@@ -83,6 +83,7 @@ impl From<&Scenario> for Options {
             settle_speed: s.settle_speed,
             drop_distance: s.drop_distance,
             violation_limit: s.violation_limit,
+            sleep: s.sleep,
         }
     }
 }

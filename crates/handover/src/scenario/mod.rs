@@ -236,6 +236,8 @@ pub struct SimulationSpec {
     pub drop_distance: f64,
     /// Constraint violation that stops the run as diverged [m].
     pub violation_limit: f64,
+    /// Whether fingers at rest under an opened hand, clear of the object, sleep.
+    pub sleep: bool,
 }
 
 impl Default for ObjectSpec {
@@ -350,6 +352,7 @@ impl Default for SimulationSpec {
             settle_speed: o.settle_speed,
             drop_distance: o.drop_distance,
             violation_limit: o.violation_limit,
+            sleep: o.sleep,
         }
     }
 }

@@ -39,8 +39,37 @@ pub enum EventKind {
         /// Finger index.
         finger: usize,
     },
+    /// A finger fell asleep or woke (see [`crate::sim::RunState::sleeping`]).
+    Sleep {
+        /// Finger index.
+        finger: usize,
+        /// What happened.
+        change: SleepChange,
+    },
     /// The object left the hands.
     Dropped,
+}
+
+/// A finger's sleep event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SleepChange {
+    /// It fell asleep: separated, clear of the object and at rest under an opened hand.
+    Asleep,
+    /// It woke: its tip came within the wake clearance of the object.
+    WokenByClearance,
+    /// It woke: its hand's set points changed.
+    WokenBySetPoints,
+}
+
+impl SleepChange {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SleepChange::Asleep => "asleep",
+            SleepChange::WokenByClearance => "woken (clearance)",
+            SleepChange::WokenBySetPoints => "woken (set points changed)",
+        }
+    }
 }
 
 /// An event with its time and the contact forces at that instant.

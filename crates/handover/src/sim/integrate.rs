@@ -204,6 +204,7 @@ pub(super) fn guards_at(
         giver: &d.giver,
         receiver: d.receiver_strategy(),
         slip_armed: &d.slip_armed,
+        sleeping: &d.sleeping,
     })
 }
 

@@ -15,6 +15,8 @@
 //! 5. [`resolve`]: after a located event, the contact modes and strategy phases are made
 //!    consistent ([`crate::contact::ContactLaw`]: repair, impacts, the search over mode
 //!    combinations); at a time event, the time events apply there and are resolved in turn.
+//!    Then [`sleep`]: sleeping fingers whose wake guard fired or whose hand's set points changed
+//!    wake; at a plain step end, opened fingers at rest and clear of the object fall asleep.
 //!    The stepper restarts from the resolved state.
 //! 6. [`publish`]: the events get the forces of the resolved state and go to the observers;
 //!    the books (largest force angles, overlaps, motion) and the drop test.
@@ -30,14 +32,15 @@ mod project;
 mod publish;
 mod resolve;
 pub mod run_state;
+mod sleep;
 mod time_events;
 
 pub use crate::closed_loop::{Vector, N};
 pub use crate::contact::ModeReason;
 pub use crate::dynamics::contact::clearance;
 pub use event::{
-    component_name, Event, EventKind, NoObserver, Observer, Report, Sample, SimError, Stats,
-    Termination,
+    component_name, Event, EventKind, NoObserver, Observer, Report, Sample, SimError, SleepChange,
+    Stats, Termination,
 };
 pub use options::Options;
 pub use run_state::{ReceiverSetup, RunState};
@@ -141,6 +144,7 @@ impl Simulation {
         integrate::advance(self, &step, &end, obs)?;
         let projection = project::onto_constraints(self, &end)?;
         let changed = resolve::at_step_end(self, &end)?;
+        let changed = sleep::at_step_end(self, &end, changed)? || changed;
         integrate::restart(self, &step, &end, changed, &projection)?;
         publish::at_step_end(self, &end, obs)
     }
@@ -161,6 +165,7 @@ impl Simulation {
                 EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)),
             );
         }
+        sleep::wake_on_set_points(self);
         resolve::modes(self)?;
         // Time events at the start time itself (a receiver in contact from t = 0, say).
         time_events::apply(self)?;

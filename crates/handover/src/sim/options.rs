@@ -28,6 +28,9 @@ pub struct Options {
     pub drop_distance: f64,
     /// A position-level constraint violation beyond this stops the run as diverged [m].
     pub violation_limit: f64,
+    /// Whether fingers at rest under an opened hand, separated and clear of the object, sleep
+    /// (see [`super::RunState::sleeping`]).
+    pub sleep: bool,
 }
 
 impl Default for Options {
@@ -43,6 +46,7 @@ impl Default for Options {
             settle_speed: 1e-3,
             drop_distance: 0.03,
             violation_limit: 1e-6,
+            sleep: true,
         }
     }
 }

@@ -187,7 +187,7 @@ fn dropped(sim: &Simulation) -> bool {
         return false;
     }
     let lowest = (0..FINGERS)
-        .filter(|&i| !s.locked[i])
+        .filter(|&i| !s.locked[i] || sim.data.sleeping[i])
         .map(|i| sim.model.fingers[i].tip_position(&s.joint_angles(i)).y)
         .fold(f64::INFINITY, f64::min);
     s.object_position().y < lowest - sim.options.drop_distance

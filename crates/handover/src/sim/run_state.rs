@@ -4,7 +4,7 @@
 use super::event::{Event, Stats};
 use crate::closed_loop::Vector;
 use crate::contact::GuardValues;
-use crate::control::GraspController;
+use crate::control::{GraspController, HandMode};
 use crate::model::FINGERS;
 use crate::placement::Placement;
 use crate::state::State;
@@ -65,6 +65,12 @@ pub struct RunState {
     /// Per finger: whether its current overlap with the object (off its face) was reported.
     pub(crate) overlap_reported: [bool; FINGERS],
 
+    // --- sleep: fingers at rest away from the object, held still until a guard wakes them ---
+    /// Per finger: whether it sleeps (it is then also `state.locked`).
+    pub(crate) sleeping: [bool; FINGERS],
+    /// Per sleeping finger: its hand's mode (the set points) when it fell asleep.
+    pub(crate) sleep_mode: [HandMode; FINGERS],
+
     // --- publish: the books ---
     /// Every event so far.
     pub(crate) events: Vec<Event>,
@@ -99,6 +105,8 @@ impl RunState {
             receiver,
             slip_armed: [false; FINGERS],
             overlap_reported: [false; FINGERS],
+            sleeping: [false; FINGERS],
+            sleep_mode: [HandMode::Idle; FINGERS],
             events: Vec::new(),
             published: 0,
             next_record: None,
@@ -107,6 +115,13 @@ impl RunState {
             start_time: state.time,
             started: false,
         }
+    }
+
+    /// Per finger: whether it sleeps: at rest under an opened hand, separated and clear of the
+    /// object, its state frozen (held still and out of the dynamics) until its clearance falls
+    /// below [`crate::contact::guard::WAKE_CLEARANCE`] or its hand's set points change.
+    pub fn sleeping(&self) -> [bool; FINGERS] {
+        self.sleeping
     }
 
     /// The receiver's strategy, if there is a receiver.

@@ -1,0 +1,212 @@
+//! Sleeping fingers: runs with and without sleep compared (outcome, phase and contact event
+//! times, the object pose along the trajectory, the constraint violation), and a sleeping
+//! finger woken by its hand's set points changing.
+
+use handover::control::HandMode;
+use handover::scenario::Scenario;
+use handover::sim::{EventKind, Observer, Report, Sample, SleepChange};
+
+/// Records the object pose at every recorded instant.
+#[derive(Default)]
+struct Poses(Vec<(f64, [f64; 3])>);
+
+impl Observer for Poses {
+    fn sample(&mut self, s: &Sample) {
+        let p = s.state.object_position();
+        self.0
+            .push((s.state.time, [p.x, p.y, s.state.object_angle()]));
+    }
+}
+
+fn run(sc: &Scenario, sleep: bool) -> (Report, Poses) {
+    let mut sim = sc.build().expect("the scenario builds");
+    sim.options.sleep = sleep;
+    let mut poses = Poses::default();
+    let report = sim.run(&mut poses);
+    (report, poses)
+}
+
+/// The times of every event that is not a sleep event, with its kind.
+fn physical_events(r: &Report) -> Vec<(f64, EventKind)> {
+    r.events
+        .iter()
+        .filter(|e| !matches!(e.kind, EventKind::Sleep { .. }))
+        .map(|e| (e.time, e.kind))
+        .collect()
+}
+
+/// The `robot-giver-initiated` preset, read from its file.
+fn robot_giver_initiated() -> Scenario {
+    let text = include_str!("../../../scenarios/robot-giver-initiated.toml");
+    toml::from_str(text).expect("the preset parses")
+}
+
+#[test]
+fn sleeping_changes_no_outcome_event_or_object_pose() {
+    for sc in [Scenario::default(), robot_giver_initiated()] {
+        let (awake, poses_awake) = run(&sc, false);
+        let (slept, poses_slept) = run(&sc, true);
+        assert_eq!(awake.termination, slept.termination, "{}", sc.name);
+        let (ea, es) = (physical_events(&awake), physical_events(&slept));
+        assert_eq!(ea.len(), es.len(), "{}: the events", sc.name);
+        for ((ta, ka), (ts, ks)) in ea.iter().zip(&es) {
+            assert_eq!(ka, ks, "{}", sc.name);
+            assert!(
+                (ta - ts).abs() <= 1e-8,
+                "{}: {ka:?} at {ta} and {ts}",
+                sc.name
+            );
+        }
+        // Both opened giver fingers fall asleep, and the run takes fewer steps.
+        let asleep = |r: &Report| {
+            r.events
+                .iter()
+                .filter(|e| {
+                    matches!(
+                        e.kind,
+                        EventKind::Sleep {
+                            change: SleepChange::Asleep,
+                            ..
+                        }
+                    )
+                })
+                .count()
+        };
+        assert_eq!(asleep(&awake), 0);
+        assert_eq!(asleep(&slept), 2, "{}", sc.name);
+        assert!(slept.stats.steps < awake.stats.steps, "{}", sc.name);
+        assert!(slept.stats.max_constraint_violation <= 1e-12);
+        assert_eq!(poses_awake.0.len(), poses_slept.0.len());
+        for ((ta, pa), (ts, ps)) in poses_awake.0.iter().zip(&poses_slept.0) {
+            assert_eq!(ta, ts);
+            assert!((pa[0] - ps[0]).abs() <= 1e-7, "{}: x at {ta}", sc.name);
+            assert!((pa[1] - ps[1]).abs() <= 1e-7, "{}: y at {ta}", sc.name);
+            assert!((pa[2] - ps[2]).abs() <= 1e-6, "{}: theta at {ta}", sc.name);
+        }
+    }
+}
+
+#[test]
+fn a_sleeping_finger_is_held_still_and_wakes_when_its_set_points_change() {
+    let mut sim = Scenario::default().build().expect("fig1 builds");
+    sim.options.record_interval = None;
+    sim.options.end_time = 10.0;
+    let first = sim.run(&mut handover::sim::NoObserver);
+    assert_eq!(first.termination, handover::sim::Termination::EndTime);
+    assert_eq!(sim.data.sleeping(), [true, true, false, false]);
+    // Frozen: held still at zero joint rates.
+    let q = sim.data.state.joint_angles(0);
+    assert_eq!(sim.data.state.joint_rates(0).amax(), 0.0);
+    // The giver's set points change between segments: its opening target moves.
+    let HandMode::Open {
+        mut targets,
+        orientations,
+    } = sim.data.hands[0].mode
+    else {
+        panic!("the giver is open at 10 s");
+    };
+    targets[0].y += 0.01;
+    sim.data.hands[0].mode = HandMode::Open {
+        targets,
+        orientations,
+    };
+    sim.options.end_time = 10.5;
+    let second = sim.run(&mut handover::sim::NoObserver);
+    assert_eq!(second.termination, handover::sim::Termination::EndTime);
+    let woken: Vec<_> = second
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(
+                e.kind,
+                EventKind::Sleep {
+                    change: SleepChange::WokenBySetPoints,
+                    ..
+                }
+            )
+        })
+        .map(|e| (e.time, e.kind))
+        .collect();
+    assert_eq!(woken.len(), 2, "{woken:?}");
+    assert!(woken.iter().all(|(t, _)| *t == 10.0));
+    // Woken, finger 1 moves towards its new target.
+    assert!((sim.data.state.joint_angles(0) - q).amax() > 1e-3);
+}
+
+/// Finger `i`'s clearance from the object at a state.
+fn clearance_at(sim: &handover::sim::Simulation, state: &handover::state::State, i: usize) -> f64 {
+    let (_, _, c) =
+        handover::dynamics::kinematics_stage(&sim.model, &state.position, &state.velocity);
+    handover::sim::clearance(&sim.model, i, &c[i])
+}
+
+#[test]
+fn a_sleeping_finger_wakes_where_a_free_object_comes_within_the_wake_clearance() {
+    use handover::state::ContactMode;
+    let mut sim = Scenario::default().build().expect("fig1 builds");
+    sim.options.record_interval = None;
+    sim.options.end_time = 10.0;
+    sim.run(&mut handover::sim::NoObserver);
+    assert_eq!(sim.data.sleeping(), [true, true, false, false]);
+    // The receiver lets go (its fingers held still, apart), and the object is thrown at the
+    // sleeping finger 1 at 0.2 m/s, spinning at none.
+    let s = &mut sim.data.state;
+    for i in [2, 3] {
+        s.modes[i] = ContactMode::Separated;
+        s.locked[i] = true;
+        s.set_joint_rates(i, &nalgebra::Vector3::zeros());
+    }
+    let tip = sim.model.fingers[0].tip_position(&s.joint_angles(0));
+    let towards = (tip - s.object_position()).normalize() * 0.2;
+    let start = *s;
+    s.velocity[handover::model::OBJECT] = towards.x;
+    s.velocity[handover::model::OBJECT + 1] = towards.y;
+    s.velocity[handover::model::OBJECT + 2] = 0.0;
+    let start = handover::state::State {
+        velocity: s.velocity,
+        ..start
+    };
+    let clear0 = clearance_at(&sim, &start, 0);
+    assert!(clear0 > 0.005, "{clear0}");
+    sim.options.end_time = 10.1;
+    let report = sim.run(&mut handover::sim::NoObserver);
+    let wake = report
+        .events
+        .iter()
+        .find(|e| {
+            matches!(
+                e.kind,
+                EventKind::Sleep {
+                    change: SleepChange::WokenByClearance,
+                    ..
+                }
+            )
+        })
+        .expect("finger 1 wakes");
+    assert_eq!(
+        wake.kind,
+        EventKind::Sleep {
+            finger: 0,
+            change: SleepChange::WokenByClearance
+        }
+    );
+    // The object flew freely until then: its pose in closed form at the wake time, and finger
+    // 1's clearance there is the wake clearance (to the event tolerance times the speed).
+    let dt = wake.time - start.time;
+    let mut flown = start;
+    let g = sim.model.gravity;
+    let o = handover::model::OBJECT;
+    flown.position[o] += towards.x * dt;
+    flown.position[o + 1] += towards.y * dt - 0.5 * g * dt * dt;
+    let clear = clearance_at(&sim, &flown, 0);
+    assert!(
+        (clear - handover::contact::guard::WAKE_CLEARANCE).abs() < 1e-9,
+        "clearance {clear} at the wake, {dt} s after the throw"
+    );
+    // Nothing woke or slept finger 1 between the throw and then.
+    assert!(report
+        .events
+        .iter()
+        .filter(|e| e.time > start.time && e.time < wake.time)
+        .all(|e| !matches!(e.kind, EventKind::Sleep { finger: 0, .. })));
+}
