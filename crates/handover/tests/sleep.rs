@@ -41,6 +41,17 @@ fn robot_giver_initiated() -> Scenario {
     toml::from_str(text).expect("the preset parses")
 }
 
+/// Fig. 1 run to 10 s, recording nothing: both opened giver fingers are asleep by then.
+fn fig1_asleep_at_10s() -> handover::sim::Simulation {
+    let mut sim = Scenario::default().build().expect("fig1 builds");
+    sim.options.record_interval = None;
+    sim.options.end_time = 10.0;
+    let first = sim.run(&mut handover::sim::NoObserver);
+    assert_eq!(first.termination, handover::sim::Termination::EndTime);
+    assert_eq!(sim.data.sleeping(), [true, true, false, false]);
+    sim
+}
+
 #[test]
 fn sleeping_changes_no_outcome_event_or_object_pose() {
     for sc in [Scenario::default(), robot_giver_initiated()] {
@@ -88,12 +99,7 @@ fn sleeping_changes_no_outcome_event_or_object_pose() {
 
 #[test]
 fn a_sleeping_finger_is_held_still_and_wakes_when_its_set_points_change() {
-    let mut sim = Scenario::default().build().expect("fig1 builds");
-    sim.options.record_interval = None;
-    sim.options.end_time = 10.0;
-    let first = sim.run(&mut handover::sim::NoObserver);
-    assert_eq!(first.termination, handover::sim::Termination::EndTime);
-    assert_eq!(sim.data.sleeping(), [true, true, false, false]);
+    let mut sim = fig1_asleep_at_10s();
     // Frozen: held still at zero joint rates.
     let q = sim.data.state.joint_angles(0);
     assert_eq!(sim.data.state.joint_rates(0).amax(), 0.0);
@@ -143,11 +149,7 @@ fn clearance_at(sim: &handover::sim::Simulation, state: &handover::state::State,
 #[test]
 fn a_sleeping_finger_wakes_where_a_free_object_comes_within_the_wake_clearance() {
     use handover::state::ContactMode;
-    let mut sim = Scenario::default().build().expect("fig1 builds");
-    sim.options.record_interval = None;
-    sim.options.end_time = 10.0;
-    sim.run(&mut handover::sim::NoObserver);
-    assert_eq!(sim.data.sleeping(), [true, true, false, false]);
+    let mut sim = fig1_asleep_at_10s();
     // The receiver lets go (its fingers held still, apart), and the object is thrown at the
     // sleeping finger 1 at 0.2 m/s, spinning at none.
     let s = &mut sim.data.state;
@@ -209,4 +211,31 @@ fn a_sleeping_finger_wakes_where_a_free_object_comes_within_the_wake_clearance()
         .iter()
         .filter(|e| e.time > start.time && e.time < wake.time)
         .all(|e| !matches!(e.kind, EventKind::Sleep { finger: 0, .. })));
+}
+
+#[test]
+fn sleeping_fingers_wake_when_a_resumed_segment_turns_sleeping_off() {
+    let mut sim = fig1_asleep_at_10s();
+    sim.options.sleep = false;
+    sim.options.end_time = 10.2;
+    let report = sim.run(&mut handover::sim::NoObserver);
+    assert_eq!(sim.data.sleeping(), [false; 4]);
+    let woken: Vec<_> = report
+        .events
+        .iter()
+        .filter(|e| e.time >= 10.0 && matches!(e.kind, EventKind::Sleep { .. }))
+        .map(|e| (e.time, e.kind))
+        .collect();
+    assert_eq!(
+        woken,
+        [0, 1].map(|finger| (
+            10.0,
+            EventKind::Sleep {
+                finger,
+                change: SleepChange::WokenBySleepOff
+            }
+        ))
+    );
+    // Awake, the fingers are in the dynamics again: unlocked.
+    assert!(!sim.data.state.locked[0] && !sim.data.state.locked[1]);
 }

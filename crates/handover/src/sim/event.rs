@@ -59,6 +59,8 @@ pub enum SleepChange {
     WokenByClearance,
     /// It woke: its hand's set points changed.
     WokenBySetPoints,
+    /// It woke: a run segment started with sleeping turned off.
+    WokenBySleepOff,
 }
 
 impl SleepChange {
@@ -68,6 +70,7 @@ impl SleepChange {
             SleepChange::Asleep => "asleep",
             SleepChange::WokenByClearance => "woken (clearance)",
             SleepChange::WokenBySetPoints => "woken (set points changed)",
+            SleepChange::WokenBySleepOff => "woken (sleep turned off)",
         }
     }
 }

@@ -165,7 +165,7 @@ impl Simulation {
                 EventKind::Phase(PhaseChange::Giver(GiverPhase::Grasping)),
             );
         }
-        sleep::wake_on_set_points(self);
+        sleep::at_segment_start(self);
         resolve::modes(self)?;
         // Time events at the start time itself (a receiver in contact from t = 0, say).
         time_events::apply(self)?;

@@ -1,11 +1,12 @@
 //! Stage 5b, sleep: a finger of an opened hand that is separated from the object, clear of it
 //! and at rest under its controller falls asleep at the end of a step: its joint rates are
-//! set to zero and it is held still, out of the dynamics and the error control (its tip
-//! can no longer resolve a stiff, heavily damped distal joint), as Rapier and Bullet put
-//! resting bodies to sleep. It wakes at the located crossing of its wake guard
+//! set to zero and it is held still, out of the dynamics and the error control (so that its
+//! stiff, heavily damped distal joint no longer holds the step at the integrator's stability
+//! limit), as Rapier and Bullet put resting bodies to sleep. It wakes at the located crossing of its wake guard
 //! ([`crate::contact::Guard::Wake`]: its clearance falls below the wake clearance) or at the
 //! instant its hand's set points change (a strategy phase, a resumed segment with new set
-//! points). A sleeping finger's frozen state is its state: that is what the trajectory reports.
+//! points), and at the start of a segment run with sleeping turned off. A sleeping finger's
+//! frozen state is its state: that is what the trajectory reports.
 
 use super::event::{EventKind, SimError, SleepChange};
 use super::locate::StepEnd;
@@ -43,9 +44,22 @@ pub(super) fn at_step_end(
     Ok(fall_asleep(sim))
 }
 
+/// At the start of a run segment: wakes every sleeping finger when sleeping is turned off, and
+/// those whose hand's set points changed between the segments.
+pub(super) fn at_segment_start(sim: &mut Simulation) {
+    if !sim.options.sleep {
+        for i in 0..FINGERS {
+            if sim.data.sleeping[i] {
+                wake(sim, i, SleepChange::WokenBySleepOff);
+            }
+        }
+    }
+    wake_on_set_points(sim);
+}
+
 /// Wakes every sleeping finger whose hand's mode differs from the one it fell asleep under;
 /// returns whether one woke.
-pub(super) fn wake_on_set_points(sim: &mut Simulation) -> bool {
+fn wake_on_set_points(sim: &mut Simulation) -> bool {
     let mut woke = false;
     for hand in Hand::ALL {
         for i in hand.fingers() {
