@@ -239,3 +239,54 @@ fn sleeping_fingers_wake_when_a_resumed_segment_turns_sleeping_off() {
     // Awake, the fingers are in the dynamics again: unlocked.
     assert!(!sim.data.state.locked[0] && !sim.data.state.locked[1]);
 }
+
+/// Records finger 1's joint angles and rates at every recorded instant.
+#[derive(Default)]
+struct FingerOne(Vec<(f64, nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>);
+
+impl Observer for FingerOne {
+    fn sample(&mut self, s: &Sample) {
+        let st = s.state;
+        self.0
+            .push((st.time, st.joint_angles(0), st.joint_rates(0)));
+    }
+}
+
+#[test]
+fn the_trajectory_reports_a_sleeping_finger_as_frozen() {
+    let mut sim = Scenario::default().build().expect("fig1 builds");
+    sim.options.end_time = 9.0;
+    let mut rows = FingerOne::default();
+    let report = sim.run(&mut rows);
+    let asleep = report
+        .events
+        .iter()
+        .find(|e| {
+            e.kind
+                == EventKind::Sleep {
+                    finger: 0,
+                    change: SleepChange::Asleep,
+                }
+        })
+        .expect("finger 1 falls asleep")
+        .time;
+    let frozen = sim.data.state.joint_angles(0);
+    let after: Vec<_> = rows.0.iter().filter(|(t, _, _)| *t > asleep).collect();
+    assert!(after.len() > 1000);
+    for (t, q, qd) in after {
+        assert_eq!(*q, frozen, "finger 1's angles at {t}");
+        assert_eq!(qd.amax(), 0.0, "finger 1's rates at {t}");
+    }
+    // Before it fell asleep it was still creeping (slower than the sleep rate at the end).
+    let before = rows
+        .0
+        .iter()
+        .rev()
+        .find(|(t, _, _)| *t < asleep)
+        .expect("a row before");
+    assert!(
+        before.2.amax() > 0.0 && before.2.amax() < 1e-5,
+        "{:?}",
+        before.2
+    );
+}
