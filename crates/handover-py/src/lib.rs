@@ -477,6 +477,9 @@ fn event_dict<'py>(py: Python<'py>, e: &Event) -> PyResult<Bound<'py, PyDict>> {
         ),
         EventKind::Impact { finger, .. } => ("impact", format!("finger {}", finger + 1)),
         EventKind::Overlap { finger, .. } => ("overlap", format!("finger {}", finger + 1)),
+        EventKind::Sleep { finger, change } => {
+            ("sleep", format!("finger {}: {}", finger + 1, change.name()))
+        }
         EventKind::Dropped => ("dropped", String::new()),
     };
     d.set_item("kind", kind)?;

@@ -89,6 +89,7 @@ impl From<&Scenario> for Options {
                 max_steps: s.max_steps,
                 max_rows: s.max_rows,
             },
+            sleep: s.sleep,
         }
     }
 }

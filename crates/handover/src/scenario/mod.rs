@@ -251,6 +251,8 @@ pub struct SimulationSpec {
     pub max_steps: f64,
     /// Most recorded instants (trajectory rows) in one run.
     pub max_rows: f64,
+    /// Whether fingers at rest under an opened hand, clear of the object, sleep.
+    pub sleep: bool,
 }
 
 impl Default for ObjectSpec {
@@ -369,6 +371,7 @@ impl Default for SimulationSpec {
             max_events_per_second: o.budgets.max_events_per_second,
             max_steps: o.budgets.max_steps,
             max_rows: o.budgets.max_rows,
+            sleep: o.sleep,
         }
     }
 }

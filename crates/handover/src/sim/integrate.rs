@@ -204,6 +204,7 @@ pub(super) fn guards_at(
         giver: d.strategy(crate::model::Hand::Giver).unwrap_or(&d.giver),
         receiver: d.strategy(crate::model::Hand::Receiver),
         slip_armed: &d.slip_armed,
+        sleeping: &d.sleeping,
     })
 }
 

@@ -30,6 +30,9 @@ pub struct Options {
     pub violation_limit: f64,
     /// The budgets that keep a run finite.
     pub budgets: Budgets,
+    /// Whether fingers at rest under an opened hand, separated and clear of the object, sleep
+    /// (see [`super::RunState::sleeping`]).
+    pub sleep: bool,
 }
 
 /// Limits that keep every run finite: when one is exceeded the run stops with
@@ -81,6 +84,7 @@ impl Default for Options {
             drop_distance: 0.03,
             violation_limit: 1e-6,
             budgets: Budgets::default(),
+            sleep: true,
         }
     }
 }
