@@ -872,3 +872,31 @@ fn a_sweep_run_again_leaves_none_of_the_earlier_maps_or_report() {
     assert!(out.join("summary.txt").is_file());
     assert_eq!(read(&out.join("notes.txt")), "mine");
 }
+
+#[test]
+fn integers_given_for_float_keys_are_written_as_the_floats_they_run_as() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = r#"
+name = "ints"
+base = { preset = "one-hand" }
+[set]
+"timeline.end" = 0.2
+[[vary]]
+key = "giver.grip_force"
+values = [4, 5]
+[[vary]]
+key = "receiver.seed"
+values = [7]
+"#;
+    let file = write_sweep(dir.path(), text);
+    let out = dir.path().join("out");
+    sweep(&file, &out, &["--no-plots"]);
+    let results = read(&out.join("results.csv"));
+    let mut rows = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>());
+    // The float key as a float, the integer key (a seed) as an integer.
+    assert_eq!(rows.next().unwrap()[1..3], ["4.0", "7"]);
+    assert_eq!(rows.next().unwrap()[1..3], ["5.0", "7"]);
+}

@@ -16,11 +16,12 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The value as a results column shows it.
-fn value_cell(v: &toml::Value) -> String {
+/// The value as a results column shows it; an integer given for a float key as that float.
+fn value_cell(v: &toml::Value, float_key: bool) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
         toml::Value::Float(f) => crate::output::float_text(Some(*f)),
+        toml::Value::Integer(i) if float_key => crate::output::float_text(Some(*i as f64)),
         other => other.to_string(),
     }
 }
@@ -54,7 +55,12 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
     let start = Instant::now();
     let mut row = vec![index.to_string()];
     let values = sweep.values(index);
-    row.extend(values.iter().map(value_cell));
+    row.extend(
+        values
+            .iter()
+            .zip(&sweep.float_keys)
+            .map(|(v, &float_key)| value_cell(v, float_key)),
+    );
     let result = (|| -> Result<Vec<String>, String> {
         let sets = sweep.sets(index);
         let loaded = load(sweep.base.clone(), &sets).map_err(|e| e.to_string())?;

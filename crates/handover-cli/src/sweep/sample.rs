@@ -67,6 +67,9 @@ pub struct Sweep {
     pub base: Source,
     /// The varied keys, in order.
     pub keys: Vec<String>,
+    /// Per varied key: whether it is a float of the scenario, so that its column shows an
+    /// integer given for it as the float it runs as (`1.0`).
+    pub float_keys: Vec<bool>,
     /// Number of samples (`usize::MAX` when the grid has more).
     pub count: usize,
     /// Number of samples as a float, exact or not (a grid of 10⁵⁰ points).
@@ -195,6 +198,11 @@ impl Sweep {
     ) -> Result<Sweep, CliError> {
         spec.check(file)?;
         let keys: Vec<String> = spec.vary.iter().map(|v| v.key.clone()).collect();
+        let schema = handover::scenario::load::Schema::new().ok();
+        let float_keys = keys
+            .iter()
+            .map(|k| schema.as_ref().is_some_and(|s| s.is_float(k)))
+            .collect();
         let mut axes = Vec::new();
         let (count, count_f64) = match spec.mode {
             Mode::Grid => {
@@ -227,6 +235,7 @@ impl Sweep {
             text,
             base,
             keys,
+            float_keys,
             count,
             count_f64,
             hash: String::new(),

@@ -122,6 +122,15 @@ impl Schema {
             .map(|(k, _)| k.as_str())
     }
 
+    /// Whether the dotted `key` (indices allowed) names a float of the scenario: an integer given
+    /// for it is read as that float.
+    pub fn is_float(&self, key: &str) -> bool {
+        parse_key(key)
+            .ok()
+            .and_then(|s| self.get(&normalise(&s)))
+            .is_some_and(Value::is_float)
+    }
+
     pub(super) fn get(&self, normalised: &str) -> Option<&Value> {
         self.entries.get(normalised)
     }
