@@ -3,8 +3,7 @@
 
 use handover::control::HandMode;
 use handover::model::FINGERS;
-use handover::sim::{Event, EventKind, Observer, Sample};
-use handover::strategy::PhaseChange;
+use handover::sim::{Event, Observer, Sample};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -134,48 +133,12 @@ impl Observer for Columns {
     }
 }
 
-pub(crate) fn phase_name(p: &PhaseChange) -> String {
-    let text = match p {
-        PhaseChange::Giver(g) => serde_json::to_value(g),
-        PhaseChange::Receiver(r) => serde_json::to_value(r),
-    };
-    text.ok()
-        .and_then(|v| v.as_str().map(str::to_owned))
-        .unwrap_or_default()
-}
-
 pub(crate) fn event_dict<'py>(py: Python<'py>, e: &Event) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("t", e.time)?;
-    let (kind, detail) = match &e.kind {
-        EventKind::Phase(p @ PhaseChange::Giver(_)) => {
-            ("phase", format!("giver: {}", phase_name(p)))
-        }
-        EventKind::Phase(p @ PhaseChange::Receiver(_)) => {
-            ("phase", format!("receiver: {}", phase_name(p)))
-        }
-        EventKind::Contact {
-            finger,
-            from,
-            to,
-            reason,
-        } => (
-            "contact",
-            format!(
-                "finger {}: {} -> {} ({})",
-                finger + 1,
-                from.name(),
-                to.name(),
-                reason.name()
-            ),
-        ),
-        EventKind::Impact { finger, .. } => ("impact", format!("finger {}", finger + 1)),
-        EventKind::Overlap { finger, .. } => ("overlap", format!("finger {}", finger + 1)),
-        EventKind::Sleep { finger, change } => {
-            ("sleep", format!("finger {}: {}", finger + 1, change.name()))
-        }
-        EventKind::Dropped => ("dropped", String::new()),
-    };
+    // The words of events.csv; impulses as Python's repr writes floats.
+    let kind = e.kind.name();
+    let detail = e.kind.detail(|v| format!("{v:?}"));
     d.set_item("kind", kind)?;
     d.set_item("detail", detail)?;
     for i in 0..FINGERS {

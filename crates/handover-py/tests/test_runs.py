@@ -4,6 +4,7 @@ trajectory's columns, the events."""
 import csv
 import json
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -56,6 +57,12 @@ def test_trajectory_arrays_equal_the_csv_columns(cli_run):
         assert same.all(), f"{name}: first difference at row {np.argmin(same)}"
 
 
+def _numbers_as_floats(text):
+    return re.sub(
+        r"-?\d+(\.\d+)?(e-?\d+)?", lambda m: repr(float(m.group(0))), text
+    )
+
+
 def test_events_equal_the_csv(cli_run):
     result = handover.run(handover.Scenario.preset("weak-giver-initiated"))
     header, rows = _csv_columns(cli_run("weak-giver-initiated") / "events.csv")
@@ -63,8 +70,9 @@ def test_events_equal_the_csv(cli_run):
     for row, event in zip(rows, result.events):
         assert float(row[0]) == event["t"]
         assert row[1] == event["kind"]
-        if event["kind"] in ("phase", "contact"):
-            assert row[2] == event["detail"]
+        # The same words; impulses (impact events) may be written in another shortest form of
+        # the same float (`1e-5` / `1e-05`).
+        assert _numbers_as_floats(row[2]) == _numbers_as_floats(event["detail"])
         for j, name in enumerate(header[3:], start=3):
             assert float(row[j]) == event[name], name
 

@@ -71,7 +71,7 @@ fn giver_estimate_converges_to_object_mass_and_one_hand_equilibrium_holds() {
         sim.data.state.time
     );
     assert!(worst <= 1e-6, "worst residual {worst:e}");
-    assert!(handover::analysis::max_speed(&sim.data.state) < 1e-9);
+    assert!(sim.data.state.max_speed() < 1e-9);
 }
 
 #[test]

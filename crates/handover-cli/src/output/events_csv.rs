@@ -4,7 +4,6 @@
 use super::{float_text, write_file, Output, RunRecord};
 use handover::model::FINGERS;
 use handover::sim::{Event, EventKind};
-use handover::strategy::PhaseChange;
 use std::path::Path;
 
 /// The header of `events.csv`.
@@ -27,58 +26,13 @@ pub struct EventsCsv;
 
 /// The `kind` column: `phase`, `contact`, `impact`, `overlap`, `sleep` or `dropped`.
 pub fn event_kind(kind: &EventKind) -> &'static str {
-    match kind {
-        EventKind::Phase(_) => "phase",
-        EventKind::Contact { .. } => "contact",
-        EventKind::Impact { .. } => "impact",
-        EventKind::Overlap { .. } => "overlap",
-        EventKind::Sleep { .. } => "sleep",
-        EventKind::Dropped => "dropped",
-    }
+    kind.name()
 }
 
-/// The `detail` column, e.g. `finger 3: rolling -> sliding+ (cone-exceeded)`.
+/// The `detail` column, e.g. `finger 3: rolling -> sliding+ (cone-exceeded)`, impulses in the
+/// CSV files' number form.
 pub fn event_detail(kind: &EventKind) -> String {
-    match kind {
-        EventKind::Phase(PhaseChange::Giver(p)) => format!("giver: {}", phase_name(p)),
-        EventKind::Phase(PhaseChange::Receiver(p)) => format!("receiver: {}", phase_name(p)),
-        EventKind::Contact {
-            finger,
-            from,
-            to,
-            reason,
-        } => format!(
-            "finger {}: {} -> {} ({})",
-            finger + 1,
-            from.name(),
-            to.name(),
-            reason.name()
-        ),
-        EventKind::Impact {
-            finger,
-            normal_impulse,
-            tangential_impulse,
-        } => format!(
-            "finger {}: normal impulse {} N s, tangential impulse {} N s",
-            finger + 1,
-            float_text(Some(*normal_impulse)),
-            float_text(Some(*tangential_impulse))
-        ),
-        EventKind::Overlap { finger } => format!(
-            "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
-            finger + 1
-        ),
-        EventKind::Sleep { finger, change } => format!("finger {}: {}", finger + 1, change.name()),
-        EventKind::Dropped => "the object left the hands".into(),
-    }
-}
-
-/// A phase's kebab-case name, from its serde form.
-fn phase_name<T: serde::Serialize + std::fmt::Debug>(p: &T) -> String {
-    serde_json::to_value(p)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_owned))
-        .unwrap_or_else(|| format!("{p:?}").to_lowercase())
+    kind.detail(|v| float_text(Some(v)))
 }
 
 fn record(e: &Event) -> Vec<String> {

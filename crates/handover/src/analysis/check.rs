@@ -53,11 +53,6 @@ pub enum CheckError {
     },
 }
 
-/// Largest joint (of unlocked fingers) or object speed [rad/s, m/s].
-pub fn max_speed(state: &crate::state::State) -> f64 {
-    state.max_speed()
-}
-
 /// Runs `sim` on from its current time in one-second pieces until every speed is below
 /// `speed` (or `limit` seconds of simulated time, the stage's settling budget, have passed);
 /// returns whether it got below. A drop or a failure (a budget of the run among them) ends the
@@ -87,7 +82,7 @@ pub fn settle(
             }
             Termination::EndTime => {}
         }
-        if max_speed(&sim.data.state) < speed {
+        if sim.data.state.max_speed() < speed {
             return Ok(true);
         }
         if sim.data.state.time >= start + limit {
@@ -119,7 +114,7 @@ pub fn equilibrium_check(
     let stage = |name: &str, sim: &Simulation, settled, relations| CheckStage {
         name: name.into(),
         time: sim.data.state.time,
-        speed: max_speed(&sim.data.state),
+        speed: sim.data.state.max_speed(),
         settled,
         note: None,
         relations,

@@ -7,7 +7,7 @@ pub mod equilibrium;
 pub mod lyapunov;
 pub mod metrics;
 
-pub use check::{equilibrium_check, max_speed, settle, CheckError, CheckStage};
+pub use check::{equilibrium_check, settle, CheckError, CheckStage};
 pub use equilibrium::{closed_loop_evaluation, one_hand_relations, two_hand_relations, Relation};
 pub use lyapunov::{lyapunov, lyapunov_at};
 pub use metrics::{first_event, force_angles, outcome, Outcome, RunMetrics};

@@ -50,6 +50,68 @@ pub enum EventKind {
     Dropped,
 }
 
+impl EventKind {
+    /// The event's kind as events.csv names it: `phase`, `contact`, `impact`, `overlap`,
+    /// `sleep` or `dropped`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Phase(_) => "phase",
+            EventKind::Contact { .. } => "contact",
+            EventKind::Impact { .. } => "impact",
+            EventKind::Overlap { .. } => "overlap",
+            EventKind::Sleep { .. } => "sleep",
+            EventKind::Dropped => "dropped",
+        }
+    }
+
+    /// What happened, in words (events.csv's `detail`, e.g.
+    /// `finger 3: rolling -> sliding+ (cone-exceeded)`), with impulses [N·s] written by `number`.
+    pub fn detail(&self, number: impl Fn(f64) -> String) -> String {
+        match self {
+            EventKind::Phase(PhaseChange::Giver(p)) => format!("giver: {}", phase_name(p)),
+            EventKind::Phase(PhaseChange::Receiver(p)) => format!("receiver: {}", phase_name(p)),
+            EventKind::Contact {
+                finger,
+                from,
+                to,
+                reason,
+            } => format!(
+                "finger {}: {} -> {} ({})",
+                finger + 1,
+                from.name(),
+                to.name(),
+                reason.name()
+            ),
+            EventKind::Impact {
+                finger,
+                normal_impulse,
+                tangential_impulse,
+            } => format!(
+                "finger {}: normal impulse {} N s, tangential impulse {} N s",
+                finger + 1,
+                number(*normal_impulse),
+                number(*tangential_impulse)
+            ),
+            EventKind::Overlap { finger } => format!(
+                "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
+                finger + 1
+            ),
+            EventKind::Sleep { finger, change } => {
+                format!("finger {}: {}", finger + 1, change.name())
+            }
+            EventKind::Dropped => "the object left the hands".into(),
+        }
+    }
+}
+
+/// A phase's kebab-case name, from its serde form.
+fn phase_name<T: serde::Serialize + std::fmt::Debug>(p: &T) -> String {
+    toml::Value::try_from(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_else(|| format!("{p:?}").to_lowercase())
+}
+
 /// A finger's sleep event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SleepChange {
