@@ -15,6 +15,7 @@
 //! update allocates nothing, and it depends on nothing of the simulator but the finger model, so
 //! a robot program can use it alone.
 
+use super::sampled::{Actuation, Held};
 use crate::model::{Finger, FingerKinematics};
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -261,6 +262,11 @@ pub struct GraspController {
     pub tangential_reference: [f64; 2],
     /// Current mode.
     pub mode: HandMode,
+    /// The motors: torque limits and lag.
+    pub actuation: Actuation,
+    /// While the hand is sampled: what it holds since its last control instant (None: it reads
+    /// the plant at every instant, the continuous controller).
+    pub held: Option<Held>,
 }
 
 /// Everything the controller derives from one measurement.
@@ -294,6 +300,8 @@ impl GraspController {
             load: LoadLaw::Constant(0.0),
             tangential_reference: [0.0; 2],
             mode: HandMode::Idle,
+            actuation: Actuation::default(),
+            held: None,
         }
     }
 
@@ -466,18 +474,55 @@ impl GraspController {
         }
     }
 
-    /// The control law at a measurement.
+    /// The control law at a measurement (a sampled hand: at the measurement it holds, its
+    /// torques those its motors deliver at `m.time`).
     pub fn update(&self, m: &HandMeasurement) -> ControlOutput {
+        if let Some(held) = &self.held {
+            return self.held_output(held, m.time);
+        }
+        self.command(m)
+    }
+
+    /// The control law at `m` with the torques saturated (the command, whatever the hand
+    /// holds).
+    pub fn command(&self, m: &HandMeasurement) -> ControlOutput {
         let both = [0, 1].map(|k| {
             self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
         });
-        self.update_from(m, [&both[0].0, &both[1].0], [&both[0].1, &both[1].1])
+        self.law_from(m, [&both[0].0, &both[1].0], [&both[0].1, &both[1].1])
+    }
+
+    /// A sampled hand's output at time `t` [s]: the law at the held measurement, saturated; with
+    /// a motor lag, the delivered torque u(t) = u_c + (u_k − u_c) e^{−(t − t_k)/τ_m}, the exact
+    /// solution of τ_m u̇ = u_c − u from u(t_k) = u_k under the held command u_c.
+    pub fn held_output(&self, held: &Held, t: f64) -> ControlOutput {
+        let mut out = self.command(&held.measurement);
+        if let Some(tau) = self.actuation.motor_time_constant {
+            let decay = (-(t - held.measurement.time).max(0.0) / tau).exp();
+            for k in 0..2 {
+                out.torques[k] += (held.delivered[k] - out.torques[k]) * decay;
+            }
+        }
+        out
     }
 
     /// The control law from the kinematics and gravity torques of the measured configuration,
     /// computed with this hand's own finger models (the first thing [`update`](Self::update)
     /// does): for callers that have them already.
     pub fn update_from(
+        &self,
+        m: &HandMeasurement,
+        kin: [&FingerKinematics; 2],
+        gravity: [&Vector3<f64>; 2],
+    ) -> ControlOutput {
+        if let Some(held) = &self.held {
+            return self.held_output(held, m.time);
+        }
+        self.law_from(m, kin, gravity)
+    }
+
+    /// The control law from the kinematics and gravity torques at `m`, saturated.
+    fn law_from(
         &self,
         m: &HandMeasurement,
         kin: [&FingerKinematics; 2],
@@ -527,6 +572,7 @@ impl GraspController {
                 }
             }
         }
+        self.actuation.saturate(&mut torques);
         ControlOutput {
             torques,
             grip_force,

@@ -2,12 +2,14 @@
 //! `From` / `TryFrom`, the initial placement, and the errors of both phrased in scenario keys.
 
 use super::{placement_text, BehaviourSpec, FrictionKind, InvalidValue, Scenario};
-use crate::control::{GraspController, GraspGains, OpeningGains};
+use crate::control::{
+    Actuation, GraspController, GraspGains, OpeningGains, RateSensing, Sampler, Sensing,
+};
 use crate::model::{Finger, Friction, Hand, Model, ObjectParams, FINGERS};
 use crate::placement::{placed_state, table_ii_joints, Placement};
 use crate::sim::{Options, ReceiverSetup, SimError, Simulation};
 use crate::strategy::{
-    Giver, GiverParams, GiverStrategyKind, Receiver, ReceiverBehaviour, ReceiverParams,
+    Giver, GiverParams, GiverStrategyKind, HapticCue, Receiver, ReceiverBehaviour, ReceiverParams,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -133,6 +135,12 @@ impl TryFrom<&Scenario> for ReceiverParams {
             },
             weak_grip: r.grip_force,
             cue_threshold: r.cue_threshold,
+            cue: match r.cue {
+                super::CueSpec::Paper => HapticCue::Paper,
+                super::CueSpec::RampRelative => HapticCue::RampRelative {
+                    window: r.cue_window,
+                },
+            },
             transfer_start: s.timeline.transfer_start,
             initial_estimate: r.initial_estimate,
             delay: r.delay,
@@ -153,13 +161,40 @@ fn hands(s: &Scenario, model: &Model) -> [GraspController; 2] {
         tangential_gain: s.controller.tangential_gain,
         estimator_gain,
     };
+    let e = &s.controller.model_error;
+    // The controller's model of a finger: the plant's with the model errors.
+    let modelled = |f: Finger| Finger {
+        links: f.links.map(|l| crate::model::Link {
+            length: l.length * (1.0 + e.link_length),
+            mass: l.mass * (1.0 + e.link_mass),
+            com_offset: l.com_offset * (1.0 + e.link_length),
+            inertia: l.inertia * (1.0 + e.link_mass) * (1.0 + e.link_length).powi(2),
+        }),
+        tip_radius: f.tip_radius * (1.0 + e.tip_radius),
+        ..f
+    };
+    let exact = *e == super::ModelErrorSpec::default();
+    let actuation = Actuation {
+        torque_limit: s
+            .actuation
+            .torque_limit
+            .map(|l| Vector3::from(l.per_joint())),
+        motor_time_constant: s.actuation.motor_time_constant,
+    };
     let controller = |hand: Hand, estimator_gain| {
         let [a, b] = hand.fingers();
-        GraspController::new(
-            [model.fingers[a], model.fingers[b]],
+        let fingers = [model.fingers[a], model.fingers[b]];
+        let mut c = GraspController::new(
+            if exact {
+                fingers
+            } else {
+                fingers.map(modelled)
+            },
             model.gravity,
             gains(estimator_gain),
-        )
+        );
+        c.actuation = actuation;
+        c
     };
     let mut giver = controller(Hand::Giver, s.giver.estimator_gain);
     giver.opening = OpeningGains {
@@ -286,13 +321,38 @@ impl Scenario {
                 joint_angles: r.joint_angles.map(|a| a.map(Vector3::from)),
                 contact_time: self.timeline.receiver_contact,
             });
-        Ok(Simulation::new(
+        let mut sim = Simulation::new(
             model,
             state,
             hands(self, &model),
             Giver::new(GiverParams::from(self)),
             receiver,
             Options::from(self),
-        ))
+        );
+        if let Some(period) = self.controller.period {
+            let sensing = self.sensing();
+            for hand in Hand::ALL {
+                sim.set_sampler(hand, Sampler::new(period, sensing, hand.index() as u64));
+            }
+        }
+        Ok(sim)
+    }
+
+    /// The hands' sensors (meaningful with `controller.period`).
+    pub fn sensing(&self) -> Sensing {
+        let s = &self.sensing;
+        let period = self.controller.period.unwrap_or(f64::INFINITY);
+        Sensing {
+            encoder_resolution: s.encoder_resolution,
+            angle_noise: s.angle_noise,
+            rate: match s.rate {
+                super::RateSpec::Measured => RateSensing::Measured {
+                    noise: s.rate_noise,
+                },
+                super::RateSpec::Differentiated => RateSensing::Differentiated { cutoff: s.cutoff },
+            },
+            delay_samples: (s.delay / period).round() as usize,
+            seed: s.seed,
+        }
     }
 }

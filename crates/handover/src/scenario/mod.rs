@@ -47,6 +47,10 @@ pub struct Scenario {
     pub timeline: TimelineSpec,
     /// Numerical options.
     pub simulation: SimulationSpec,
+    /// The hands' sensors (with `controller.period`).
+    pub sensing: SensingSpec,
+    /// The hands' motors.
+    pub actuation: ActuationSpec,
 }
 
 /// The object.
@@ -107,6 +111,104 @@ pub struct ControllerSpec {
     pub damping: f64,
     /// Tangential gain γ_i [s²/kg].
     pub tangential_gain: f64,
+    /// Control period T of both hands (absent: continuous control) [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period: Option<f64>,
+    /// Relative errors of the controllers' finger model against the plant's.
+    pub model_error: ModelErrorSpec,
+}
+
+/// Relative errors of the controllers' model of their fingers: each controller computes its
+/// kinematics and gravity torques with link masses (and inertias) × (1 + `link_mass`), link
+/// lengths (and centre-of-mass offsets) × (1 + `link_length`) and tip radius × (1 +
+/// `tip_radius`) [-].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelErrorSpec {
+    /// Relative error of the link masses [-].
+    pub link_mass: f64,
+    /// Relative error of the link lengths [-].
+    pub link_length: f64,
+    /// Relative error of the tip radius [-].
+    pub tip_radius: f64,
+}
+
+/// How the joint rates are sensed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RateSpec {
+    /// Measured: the true rate plus `sensing.rate_noise`.
+    Measured,
+    /// The backward difference of the sensed angles through a first-order low-pass of cut-off
+    /// `sensing.cutoff`.
+    Differentiated,
+}
+
+/// The hands' sensors (both hands alike; they need `controller.period`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensingSpec {
+    /// Encoder resolution (0: exact angles) [rad].
+    pub encoder_resolution: f64,
+    /// Standard deviation of the Gaussian angle noise [rad].
+    pub angle_noise: f64,
+    /// `measured` or `differentiated`.
+    pub rate: RateSpec,
+    /// Standard deviation of the Gaussian noise of measured rates [rad/s].
+    pub rate_noise: f64,
+    /// Cut-off frequency of the differentiated rates' low-pass filter [Hz].
+    pub cutoff: f64,
+    /// Measurement delay, a whole number of control periods [s].
+    pub delay: f64,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+}
+
+impl Default for SensingSpec {
+    fn default() -> Self {
+        SensingSpec {
+            encoder_resolution: 0.0,
+            angle_noise: 0.0,
+            rate: RateSpec::Measured,
+            rate_noise: 0.0,
+            cutoff: 50.0,
+            delay: 0.0,
+            seed: 1,
+        }
+    }
+}
+
+/// A torque limit: one for every joint, or one per joint (base outwards) [N·m].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TorqueLimitSpec {
+    /// The same limit on every joint [N·m].
+    All(f64),
+    /// Limits of joints 1, 2, 3 of every finger [N·m].
+    PerJoint([f64; 3]),
+}
+
+impl TorqueLimitSpec {
+    /// The limits of joints 1, 2, 3 [N·m].
+    pub fn per_joint(&self) -> [f64; 3] {
+        match *self {
+            TorqueLimitSpec::All(v) => [v; 3],
+            TorqueLimitSpec::PerJoint(v) => v,
+        }
+    }
+}
+
+/// The hands' motors (both hands alike).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActuationSpec {
+    /// Largest |u| of a joint (absent: unlimited) [N·m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_limit: Option<TorqueLimitSpec>,
+    /// Time constant of the motors' first-order lag (absent: none; needs `controller.period`)
+    /// [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motor_time_constant: Option<f64>,
 }
 
 /// The giver.
@@ -164,6 +266,11 @@ pub struct ReceiverSpec {
     pub initial_estimate: f64,
     /// Haptic-cue threshold on both fingertips' upward velocity [m/s].
     pub cue_threshold: f64,
+    /// How the cue is detected: `paper` (Algorithm 2) or `ramp-relative`.
+    pub cue: CueSpec,
+    /// Window of the `ramp-relative` cue: the rise is compared with the ramp's up to this long
+    /// ago [s].
+    pub cue_window: f64,
     /// Delay of the `delayed` receiver [s].
     pub delay: f64,
     /// Rate factor of the `slow` receiver [-].
@@ -183,6 +290,17 @@ pub struct ReceiverSpec {
     /// Explicit joint angles of fingers 3 and 4 at t_0 [rad], used instead of the placements
     /// and checked against the faces at t_0 (absent: placed by inverse kinematics).
     pub joint_angles: Option<[[f64; 3]; 2]>,
+}
+
+/// How the receiver detects the giver's release.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CueSpec {
+    /// Algorithm 2: both fingertips rising faster than `receiver.cue_threshold`.
+    Paper,
+    /// The rise above the fastest rise of the receiver's own ramp up to `receiver.cue_window`
+    /// ago.
+    RampRelative,
 }
 
 /// A receiver behaviour, or none (the giver alone).
@@ -293,6 +411,8 @@ impl Default for ControllerSpec {
         ControllerSpec {
             damping: 0.001,
             tangential_gain: 0.001,
+            period: None,
+            model_error: ModelErrorSpec::default(),
         }
     }
 }
@@ -330,6 +450,8 @@ impl Default for ReceiverSpec {
             estimator_gain: 0.8,
             initial_estimate: 0.02,
             cue_threshold: 0.009,
+            cue: CueSpec::Paper,
+            cue_window: 0.1,
             delay: 0.3,
             slow_factor: 0.5,
             pause_load: 0.04,
@@ -390,6 +512,8 @@ impl Default for Scenario {
             receiver: ReceiverSpec::default(),
             timeline: TimelineSpec::default(),
             simulation: SimulationSpec::default(),
+            sensing: SensingSpec::default(),
+            actuation: ActuationSpec::default(),
         }
     }
 }

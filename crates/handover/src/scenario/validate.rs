@@ -73,6 +73,7 @@ const RULES: &[Entry] = &[
         |s| s.controller.tangential_gain,
         Positive,
     ),
+    Group(real_hand),
     Key("giver.grip_force", |s| s.giver.grip_force, Positive),
     Key("giver.estimator_gain", |s| s.giver.estimator_gain, Positive),
     Key(
@@ -119,6 +120,7 @@ const RULES: &[Entry] = &[
         |s| s.receiver.cue_threshold,
         Positive,
     ),
+    Key("receiver.cue_window", |s| s.receiver.cue_window, Positive),
     Key("receiver.delay", |s| s.receiver.delay, NonNegative),
     Key("receiver.slow_factor", |s| s.receiver.slow_factor, Positive),
     Key("receiver.pause_load", |s| s.receiver.pause_load, Positive),
@@ -248,6 +250,111 @@ fn links(s: &Scenario, r: &mut Report) {
             link.com_offset,
             (0.0..=link.length).contains(&link.com_offset),
             "a distance between 0 and the link's length",
+        );
+    }
+}
+
+/// The sampled controller, its sensors, motors and model errors.
+fn real_hand(s: &Scenario, r: &mut Report) {
+    let period = s.controller.period;
+    if let Some(p) = period {
+        r.rule("controller.period".into(), p, Positive);
+    }
+    let e = &s.controller.model_error;
+    for (key, v) in [
+        ("link_mass", e.link_mass),
+        ("link_length", e.link_length),
+        ("tip_radius", e.tip_radius),
+    ] {
+        r.check(
+            format!("controller.model_error.{key}"),
+            v,
+            v > -1.0,
+            "a relative error above -1",
+        );
+    }
+    let n = &s.sensing;
+    let defaults = super::SensingSpec::default();
+    for (key, v, rule, default) in [
+        (
+            "encoder_resolution",
+            n.encoder_resolution,
+            NonNegative,
+            defaults.encoder_resolution,
+        ),
+        (
+            "angle_noise",
+            n.angle_noise,
+            NonNegative,
+            defaults.angle_noise,
+        ),
+        ("rate_noise", n.rate_noise, NonNegative, defaults.rate_noise),
+        ("cutoff", n.cutoff, Positive, defaults.cutoff),
+        ("delay", n.delay, NonNegative, defaults.delay),
+    ] {
+        let key = format!("sensing.{key}");
+        if !rule.holds(v) {
+            r.rule(key, v, rule);
+        } else if period.is_none() && v != default {
+            r.check(
+                key,
+                v,
+                false,
+                format!(
+                    "{} unless controller.period is set (the sensors are read at control instants)",
+                    short_number(default)
+                ),
+            );
+        }
+    }
+    if period.is_none() && n.rate != defaults.rate {
+        r.0.push(InvalidValue {
+            key: "sensing.rate".into(),
+            value: "\"differentiated\"".into(),
+            expected: "\"measured\" unless controller.period is set (rates are differentiated \
+                       between control instants)"
+                .into(),
+        });
+    }
+    if let Some(p) = period.filter(|p| p.is_finite() && *p > 0.0) {
+        let d = n.delay;
+        let periods = d / p;
+        if d.is_finite() && d >= 0.0 {
+            r.check(
+                "sensing.delay".into(),
+                d,
+                (periods - periods.round()).abs() <= 1e-6 * periods.max(1.0)
+                    && periods.round() <= crate::control::sampled::MAX_DELAY_SAMPLES as f64,
+                format!(
+                    "a whole number of control periods (controller.period = {} s), at most {}",
+                    short_number(p),
+                    crate::control::sampled::MAX_DELAY_SAMPLES
+                ),
+            );
+        }
+    }
+    let a = &s.actuation;
+    match a.torque_limit {
+        Some(super::TorqueLimitSpec::All(v)) => {
+            r.rule("actuation.torque_limit".into(), v, Positive)
+        }
+        Some(super::TorqueLimitSpec::PerJoint(v)) => {
+            for (j, v) in v.iter().enumerate() {
+                r.rule(format!("actuation.torque_limit[{j}]"), *v, Positive);
+            }
+        }
+        None => {}
+    }
+    if let Some(tau) = a.motor_time_constant {
+        r.check(
+            "actuation.motor_time_constant".into(),
+            tau,
+            tau.is_finite() && tau > 0.0 && period.is_some(),
+            if period.is_some() {
+                "a positive number of seconds"
+            } else {
+                "no value unless controller.period is set (the lag acts between control instants)"
+            },
         );
     }
 }

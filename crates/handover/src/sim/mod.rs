@@ -214,6 +214,14 @@ impl Simulation {
         self.data.policies[hand.index()] = Some(crate::strategy::PolicyDriver::new(hand, policy));
     }
 
+    /// Makes `hand` a digital controller sampled by `sampler` from its grasp on (the giver's at
+    /// t = 0, the receiver's at t_0): its controller and strategy act at the sampler's control
+    /// instants (exact time events) on its sensed measurement, its torques held between them.
+    /// Set it before the run starts.
+    pub fn set_sampler(&mut self, hand: Hand, sampler: crate::control::Sampler) {
+        self.data.samplers[hand.index()] = Some(sampler);
+    }
+
     /// Whether a hand is open.
     pub fn hand_open(&self, hand: Hand) -> bool {
         matches!(self.data.hands[hand.index()].mode, HandMode::Open { .. })

@@ -113,7 +113,9 @@ fn strategy_guards(sim: &mut Simulation) -> Result<bool, SimError> {
         if !fired {
             continue;
         }
-        let m = d.state.hand_measurement(hand);
+        let m = d.measurement(hand);
+        // A strategy acting on its guard changes its guards even without a phase change.
+        changed = true;
         if let Some(Some(p)) = d.with_strategy(hand, |g, c| g.on_guard(c, &m, &out)) {
             let t = sim.data.state.time;
             sim.data.note_phase(hand, p, t);

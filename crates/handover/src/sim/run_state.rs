@@ -4,7 +4,7 @@
 use super::event::{Event, Stats};
 use crate::closed_loop::Vector;
 use crate::contact::GuardValues;
-use crate::control::{GraspController, HandMode};
+use crate::control::{GraspController, HandMeasurement, HandMode, Sampler};
 use crate::model::Hand;
 use crate::model::FINGERS;
 use crate::placement::Placement;
@@ -62,6 +62,9 @@ pub struct RunState {
     /// Per hand (giver, receiver): a policy of one's own that replaces the built-in strategy
     /// from the hand's grasp on (the giver's at t = 0, the receiver's at t_0).
     pub policies: [Option<PolicyDriver>; 2],
+    /// Per hand (giver, receiver): its sampling clock and sensors when it is a digital
+    /// controller (None: continuous, exact measurements).
+    pub samplers: [Option<Sampler>; 2],
 
     // --- resolve and publish: per-contact bookkeeping ---
     /// Per contact: whether a sliding contact has slipped measurably since it began to slide
@@ -109,6 +112,7 @@ impl RunState {
             giver,
             receiver,
             policies: [None, None],
+            samplers: [None, None],
             slip_armed: [false; FINGERS],
             overlap_reported: [false; FINGERS],
             sleeping: [false; FINGERS],
@@ -163,6 +167,15 @@ impl RunState {
                 .receiver
                 .as_mut()
                 .map(|r| f(&mut r.strategy, controller)),
+        }
+    }
+
+    /// What `hand`'s controller and strategy see now: the measurement a sampled hand holds
+    /// since its last control instant, else the plant's joint angles and rates.
+    pub fn measurement(&self, hand: Hand) -> HandMeasurement {
+        match &self.hands[hand.index()].held {
+            Some(h) => h.measurement,
+            None => self.state.hand_measurement(hand),
         }
     }
 

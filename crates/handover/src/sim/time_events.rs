@@ -5,6 +5,7 @@
 use super::event::{EventKind, SimError};
 use super::{publish, Simulation};
 use crate::contact::ModeReason;
+use crate::control::{HandMode, Held};
 use crate::dynamics;
 use crate::model::{Hand, OBJECT};
 use crate::placement::place_finger;
@@ -30,11 +31,48 @@ pub(super) fn next(sim: &Simulation) -> f64 {
         }
     }
     for hand in Hand::ALL {
-        consider(d.strategy(hand).and_then(|s| s.next_time_event(t)));
+        match &d.samplers[hand.index()] {
+            // A sampled hand acts at its control instants only (its strategy's own times and
+            // its set points' kinks take effect at the first instant at or after them).
+            Some(s) => consider(s.next_instant(t)),
+            None => {
+                consider(d.strategy(hand).and_then(|s| s.next_time_event(t)));
+                consider(d.hands[hand.index()].next_kink(t));
+            }
+        }
     }
-    consider(d.hands[0].next_kink(t));
-    consider(d.hands[1].next_kink(t));
     next
+}
+
+/// The control instants due now: each sampled hand reads its sensors and holds the sensed
+/// measurement (and the torques its motors deliver now) until its next instant. Returns whether
+/// any hand was sampled.
+fn sample(sim: &mut Simulation) -> bool {
+    let d = &mut sim.data;
+    let t = d.state.time;
+    let mut sampled = false;
+    for hand in Hand::ALL {
+        let k = hand.index();
+        let grasping = d.hands[k].mode != HandMode::Idle;
+        let Some(sampler) = d.samplers[k].as_mut().filter(|s| s.due(t, grasping)) else {
+            continue;
+        };
+        let truth = d.state.hand_measurement(hand);
+        let measurement = sampler.sample(&truth);
+        let controller = &mut d.hands[k];
+        // The motors go on from what they deliver now; at the hand's first instant they start
+        // at its command.
+        let delivered = match controller.held {
+            Some(_) => controller.update(&truth).torques,
+            None => controller.command(&measurement).torques,
+        };
+        controller.held = Some(Held {
+            measurement,
+            delivered,
+        });
+        sampled = true;
+    }
+    sampled
 }
 
 /// Applies the time events due now; returns whether the vector field changed.
@@ -48,13 +86,18 @@ pub(super) fn apply(sim: &mut Simulation) -> Result<bool, SimError> {
             changed = true;
         }
     }
+    changed |= sample(sim);
     let control = sim.evaluate_now()?.control;
     for hand in Hand::ALL {
         let d = &mut sim.data;
-        let m = d.state.hand_measurement(hand);
+        let m = d.measurement(hand);
         let out = control[hand.index()];
         let calls = d.policy_calls(hand);
+        let guard = d.strategy(hand).and_then(|s| s.guard(&out));
         let acted = d.with_strategy(hand, |s, c| s.on_time(c, &m, &out));
+        // A strategy's guard changed by its time event (a detector's reference) restarts the
+        // stepper's guards.
+        changed |= sim.data.strategy(hand).and_then(|s| s.guard(&out)) != guard;
         // A policy called may have changed its set points without a phase change.
         changed |= sim.data.policy_calls(hand) != calls;
         match acted {

@@ -13,6 +13,7 @@
 //! - [`receiver`]: the receiver's behaviours and phases;
 //! - [`policy`]: the [`HandStrategy`] interface below, and sampled policies of one's own
 //!   ([`ControlPolicy`]) driven through it at the control instants they choose;
+//! - [`cue`]: the receiver's haptic cues (Algorithm 2's, and one relative to its own ramp);
 //! - [`rng`]: the seeded generator of the noisy profiles (and of the CLI's random sweeps).
 //!
 //! Both machines offer the simulation the same four entry points, the trait
@@ -22,6 +23,7 @@
 //! [`GraspController`](crate::control::GraspController) set points and reports a
 //! [`PhaseChange`].
 
+pub mod cue;
 pub mod giver;
 pub mod policy;
 pub mod receiver;
@@ -32,7 +34,7 @@ pub use policy::{
     Command, ControlPolicy, EstimatorCommand, GripCommand, HandStrategy, LoadCommand, Observation,
     PolicyDriver, PolicyError,
 };
-pub use receiver::{Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
+pub use receiver::{HapticCue, Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
 pub use rng::SplitMix64;
 
 /// A phase change, reported to the simulation.

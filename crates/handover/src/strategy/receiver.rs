@@ -3,6 +3,7 @@
 //! [`ReceiverPhase`]: approaching → touching (t_0) → loading (t_start) → estimating (the haptic
 //! cue, for the behaviours that respond to it).
 
+use super::cue::{self, RampRelative};
 use super::rng::SplitMix64;
 use super::PhaseChange;
 use crate::control::{ControlOutput, GraspController, GripLaw, HandMeasurement, LoadLaw, Profile};
@@ -64,6 +65,19 @@ impl ReceiverBehaviour {
     }
 }
 
+/// How the receiver detects the giver's release (its haptic cue t_b).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HapticCue {
+    /// Algorithm 2: the first instant both fingertips rise faster than the threshold.
+    Paper,
+    /// Both fingertips rising faster than the threshold above the fastest rise the receiver's
+    /// own ramp produced up to `window` ago ([`super::cue`]).
+    RampRelative {
+        /// Window w [s].
+        window: f64,
+    },
+}
+
 /// Parameters of the receiver.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReceiverParams {
@@ -81,6 +95,8 @@ pub struct ReceiverParams {
     pub weak_grip: f64,
     /// Haptic cue: upward fingertip velocity threshold [m/s].
     pub cue_threshold: f64,
+    /// How the cue is detected.
+    pub cue: HapticCue,
     /// Start of the transfer t_start [s].
     pub transfer_start: f64,
     /// Initial estimate of the estimating receiver m̂(t_0) [kg].
@@ -110,6 +126,8 @@ pub struct Receiver {
     pub phase: ReceiverPhase,
     /// Time of the haptic cue t_b [s].
     pub cue_time: Option<f64>,
+    /// The ramp-relative cue's detector, from the start of the ramp.
+    pub detector: Option<RampRelative>,
 }
 
 impl Receiver {
@@ -119,6 +137,7 @@ impl Receiver {
             params,
             phase: ReceiverPhase::Approaching,
             cue_time: None,
+            detector: None,
         }
     }
 
@@ -148,6 +167,7 @@ impl Receiver {
             {
                 Some(p.transfer_start)
             }
+            ReceiverPhase::Loading => self.detector.and_then(|d| d.next_instant(t)),
             _ => None,
         }
     }
@@ -202,6 +222,12 @@ impl Receiver {
         m: &HandMeasurement,
     ) -> Option<PhaseChange> {
         let p = self.params;
+        if self.phase == ReceiverPhase::Loading {
+            if let Some(d) = self.detector.as_mut() {
+                d.sample(m.time, cue::rise(hand, m));
+            }
+            return None;
+        }
         if self.phase != ReceiverPhase::Touching
             || p.behaviour == ReceiverBehaviour::Estimating
             || m.time < p.transfer_start
@@ -217,16 +243,30 @@ impl Receiver {
             },
         };
         self.phase = ReceiverPhase::Loading;
+        if let (HapticCue::RampRelative { window }, true) = (p.cue, p.behaviour.responds_to_cue()) {
+            let mut d = RampRelative::new(window);
+            d.start(m.time);
+            d.sample(m.time, cue::rise(hand, m));
+            self.detector = Some(d);
+        }
         Some(PhaseChange::Receiver(self.phase))
     }
 
     /// The haptic-cue guard: threshold − min(ẏ_t3, ẏ_t4), negative once both fingertips move up
-    /// faster than the threshold.
+    /// faster than the threshold; for the persistent cue, once they do, its opposite (negative
+    /// when the rise breaks off).
     pub fn guard(&self, out: &ControlOutput) -> Option<f64> {
         match self.phase {
-            ReceiverPhase::Loading if self.params.behaviour.responds_to_cue() => Some(
-                self.params.cue_threshold - out.tip_velocities[0].y.min(out.tip_velocities[1].y),
-            ),
+            ReceiverPhase::Loading if self.params.behaviour.responds_to_cue() => {
+                let v = out.tip_velocities[0].y.min(out.tip_velocities[1].y);
+                match (self.params.cue, &self.detector) {
+                    (HapticCue::RampRelative { .. }, Some(d)) => {
+                        d.guard(v, self.params.cue_threshold)
+                    }
+                    (HapticCue::RampRelative { .. }, None) => None,
+                    (HapticCue::Paper, _) => Some(self.params.cue_threshold - v),
+                }
+            }
             _ => None,
         }
     }
@@ -241,13 +281,19 @@ impl Receiver {
         if self.phase != ReceiverPhase::Loading {
             return None;
         }
-        hand.start_estimator(m, out.load);
+        Some(self.cue(hand, m, out.load))
+    }
+
+    /// The cue: the estimator from m̂(t_b) = m_r(t_b) = `load`, f_d = ε_r m̂.
+    fn cue(&mut self, hand: &mut GraspController, m: &HandMeasurement, load: f64) -> PhaseChange {
+        hand.start_estimator(m, load);
         hand.grip = GripLaw::AffineInLoad {
             slope: self.params.grip_slope,
             offset: 0.0,
         };
         self.phase = ReceiverPhase::Estimating;
         self.cue_time = Some(m.time);
-        Some(PhaseChange::Receiver(self.phase))
+        self.detector = None;
+        PhaseChange::Receiver(self.phase)
     }
 }

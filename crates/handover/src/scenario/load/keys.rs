@@ -85,6 +85,9 @@ impl Schema {
                 ("receiver", "load_cap", Value::Float(0.0)),
                 ("giver", "joint_angles", angles.clone()),
                 ("receiver", "joint_angles", angles),
+                ("controller", "period", Value::Float(0.0)),
+                ("actuation", "torque_limit", Value::Float(0.0)),
+                ("actuation", "motor_time_constant", Value::Float(0.0)),
             ] {
                 if let Some(Value::Table(h)) = t.get_mut(hand) {
                     h.insert(key.into(), value);

@@ -142,6 +142,9 @@ pub(super) struct ShapeProblem {
     pub(super) text: String,
 }
 
+/// The key whose value is a number or an array of three.
+const TORQUE_LIMIT: &str = "actuation.torque_limit";
+
 /// Compares the value given at `path` with the default's type, key by key and element by element,
 /// and records one problem per value of the wrong type or length (its children are not visited):
 /// one error per root cause, each with the full key path and its indices.
@@ -161,6 +164,17 @@ pub(super) fn check_shape(
         | (Value::Boolean(_), Value::Boolean(_))
         | (Value::String(_), Value::String(_)) => {}
         (Value::Integer(_), Value::Integer(i)) if *i >= 0 => {}
+        // A limit for every joint, or one per joint.
+        (Value::Float(_), given) if path == TORQUE_LIMIT => {
+            let numbers = |v: &Value| matches!(v, Value::Float(_) | Value::Integer(_));
+            let ok = match given {
+                Value::Array(g) => g.len() == 3 && g.iter().all(numbers),
+                v => numbers(v),
+            };
+            if !ok {
+                out.push(problem("a number or an array of 3 numbers".into()));
+            }
+        }
         (Value::String(_), _) => out.push(problem(string_kind(schema, path))),
         (Value::Array(d), Value::Array(g)) => {
             if d.len() != g.len() {

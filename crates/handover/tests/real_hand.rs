@@ -1,0 +1,318 @@
+//! A real hand: sampled control with a zero-order hold, sensors (quantisation, noise, rates,
+//! delay), torque limits and motor lag, and a controller whose finger model is off.
+
+use handover::analysis::{outcome, Outcome};
+use handover::model::{Finger, Hand, FINGERS};
+use handover::scenario::load::{load, Origin, Source};
+use handover::scenario::{BehaviourSpec, FrictionKind, Scenario, TorqueLimitSpec};
+use handover::sim::{Observer, Report, Sample, Simulation, Termination};
+use nalgebra::{Matrix3, Vector3};
+
+/// One recorded instant: time, torques by finger, the hands' mass estimates.
+type Row = (f64, [Vector3<f64>; FINGERS], [Option<f64>; 2]);
+
+/// Keeps the time, the torques and the mass estimates of every recorded instant.
+#[derive(Default)]
+struct Torques {
+    rows: Vec<Row>,
+}
+
+impl Observer for Torques {
+    fn sample(&mut self, s: &Sample) {
+        let c = s.control;
+        self.rows.push((
+            s.state.time,
+            [
+                c[0].torques[0],
+                c[0].torques[1],
+                c[1].torques[0],
+                c[1].torques[1],
+            ],
+            [c[0].mass_estimate, c[1].mass_estimate],
+        ));
+    }
+}
+
+fn run(sc: &Scenario, record: Option<f64>) -> (Simulation, Report, Torques) {
+    let mut sim = sc.build().expect("the scenario builds");
+    sim.options.record_interval = record;
+    let mut obs = Torques::default();
+    let report = sim.run(&mut obs);
+    (sim, report, obs)
+}
+
+fn release(sim: &Simulation) -> f64 {
+    sim.data.giver.release_time.expect("the giver releases")
+}
+
+#[test]
+fn a_1ms_controller_hands_over_as_fig1_with_torques_held_between_instants() {
+    let (sim0, r0, _) = run(&Scenario::default(), None);
+    let mut sc = Scenario::default();
+    let period = 1e-3;
+    sc.controller.period = Some(period);
+    let (sim, r, obs) = run(&sc, Some(2e-4));
+    assert_eq!(outcome(&sim, &r), Some(Outcome::HandedOver));
+    assert_eq!(outcome(&sim0, &r0), Some(Outcome::HandedOver));
+    let (t0, t1) = (release(&sim0), release(&sim));
+    assert!((t1 - t0).abs() < period, "release {t1} vs {t0}");
+    // The release is a control instant of the giver (whose clock starts at t = 0).
+    let k = (t1 / period).round();
+    assert!((t1 - k * period).abs() < 1e-9, "release {t1} off the grid");
+    // Torques constant between control instants (a recorded instant on an instant shows the
+    // torque held up to it), and changing from one interval to the next.
+    let mut intervals = 0;
+    let mut changes = 0;
+    let interval = |t: f64, origin: f64| ((t - origin) / period - 1e-7).ceil() as i64;
+    let t_contact = sc.timeline.receiver_contact;
+    for w in obs.rows.windows(2) {
+        let ((ta, ua, _), (tb, ub, _)) = (&w[0], &w[1]);
+        for i in 0..FINGERS {
+            let origin = if i < 2 { 0.0 } else { t_contact };
+            if *ta <= origin + 1e-9 {
+                continue;
+            }
+            if interval(*ta, origin) == interval(*tb, origin) {
+                intervals += 1;
+                assert_eq!(
+                    ua[i],
+                    ub[i],
+                    "finger {} torque changes within ({ta}, {tb}]",
+                    i + 1
+                );
+            } else if ua[i] != ub[i] {
+                changes += 1;
+            }
+        }
+    }
+    assert!(
+        intervals > 10_000 && changes > 1_000,
+        "{intervals} pairs, {changes} changes"
+    );
+}
+
+#[test]
+fn ideal_sensors_given_explicitly_change_nothing() {
+    let mut sc = Scenario::default();
+    sc.controller.period = Some(2e-3);
+    let (_, _, plain) = run(&sc, Some(1e-2));
+    // Zero noise, zero resolution, no delay, another seed: the same run, bit for bit.
+    sc.sensing.encoder_resolution = 0.0;
+    sc.sensing.angle_noise = 0.0;
+    sc.sensing.rate_noise = 0.0;
+    sc.sensing.delay = 0.0;
+    sc.sensing.seed = 77;
+    let (_, _, explicit) = run(&sc, Some(1e-2));
+    assert_eq!(plain.rows, explicit.rows);
+    // A torque limit above every torque of the run: the same run too.
+    let largest = plain
+        .rows
+        .iter()
+        .flat_map(|(_, u, _)| u.iter().flat_map(|v| v.iter()))
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    sc.actuation.torque_limit = Some(TorqueLimitSpec::All(2.0 * largest));
+    let (_, _, limited) = run(&sc, Some(1e-2));
+    assert_eq!(plain.rows, limited.rows);
+    // And the continuous run with a limit above its torques is the baseline continuous run.
+    let (_, _, cont) = run(&Scenario::default(), Some(1e-2));
+    let mut sc = Scenario::default();
+    sc.actuation.torque_limit = Some(TorqueLimitSpec::All(2.0 * largest));
+    let (_, _, cont_limited) = run(&sc, Some(1e-2));
+    assert_eq!(cont.rows, cont_limited.rows);
+}
+
+#[test]
+fn a_sampled_run_converges_to_the_continuous_one_as_the_period_shrinks() {
+    let (sim0, _, _) = run(&Scenario::default(), None);
+    let t0 = release(&sim0);
+    let mut last = f64::INFINITY;
+    for period in [4e-3, 1e-3, 2.5e-4] {
+        let mut sc = Scenario::default();
+        sc.controller.period = Some(period);
+        let (sim, _, _) = run(&sc, None);
+        let d = (release(&sim) - t0).abs();
+        println!("period {period} s: release moves {d} s");
+        assert!(d < last, "period {period}: {d} after {last}");
+        last = d;
+    }
+    assert!(last < 2.5e-4, "{last}");
+}
+
+#[test]
+fn torques_never_exceed_their_limits() {
+    let mut sc = Scenario::default();
+    sc.contact.friction = FrictionKind::Coulomb;
+    sc.controller.period = Some(1e-3);
+    let (_, _, free) = run(&sc, Some(5e-4));
+    // Limits at 80 % of each joint's largest torque of the unlimited run.
+    let mut limit = [0.0f64; 3];
+    for (_, u, _) in &free.rows {
+        for v in u {
+            for j in 0..3 {
+                limit[j] = limit[j].max(0.8 * v[j].abs());
+            }
+        }
+    }
+    sc.actuation.torque_limit = Some(TorqueLimitSpec::PerJoint(limit));
+    sc.actuation.motor_time_constant = Some(5e-3);
+    let (sim, r, obs) = run(&sc, Some(5e-4));
+    assert!(
+        !matches!(r.termination, Termination::Failed(_)),
+        "{:?}",
+        r.termination
+    );
+    let mut saturated = 0;
+    for (t, u, _) in &obs.rows {
+        for (i, v) in u.iter().enumerate() {
+            for j in 0..3 {
+                assert!(
+                    v[j].abs() <= limit[j],
+                    "t = {t}: finger {} joint {} torque {} beyond {}",
+                    i + 1,
+                    j + 1,
+                    v[j],
+                    limit[j]
+                );
+                saturated += usize::from(v[j].abs() >= 0.999 * limit[j]);
+            }
+        }
+    }
+    assert!(saturated > 0, "the limits never bind");
+    assert!(outcome(&sim, &r).is_some());
+}
+
+#[test]
+fn a_limit_too_small_to_hold_the_object_ends_in_a_drop_not_a_failure() {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::None;
+    sc.contact.friction = FrictionKind::Coulomb;
+    sc.contact.mu = 0.5;
+    sc.timeline.end = 3.0;
+    sc.actuation.torque_limit = Some(TorqueLimitSpec::All(2e-3));
+    let (sim, r, _) = run(&sc, None);
+    assert!(
+        matches!(r.termination, Termination::Dropped),
+        "{:?}",
+        r.termination
+    );
+    assert_eq!(outcome(&sim, &r), Some(Outcome::Dropped));
+    // Under the same limit the contacts slid before the object fell.
+    assert!(r.events.iter().any(|e| matches!(
+        e.kind,
+        handover::sim::EventKind::Contact {
+            to: handover::state::ContactMode::Sliding(_),
+            ..
+        }
+    )));
+}
+
+/// The joint torques a finger needs at `q` to hold its own links' weight, as a vertical force
+/// at its tip with its orientation held: w = g(q)ᵀ J(q)⁻¹ [0 1 0]ᵀ, J = [J_v; 1 1 1] [N].
+fn weight_at_tip(finger: &Finger, q: &Vector3<f64>, gravity: f64) -> f64 {
+    let jv = finger.tip_jacobian(q);
+    let j = Matrix3::from_rows(&[
+        jv.row(0).into(),
+        jv.row(1).into(),
+        Vector3::repeat(1.0).transpose(),
+    ]);
+    let g = finger.gravity_torques(q, gravity);
+    let up = j
+        .transpose()
+        .lu()
+        .solve(&g)
+        .expect("a finger away from a singular configuration");
+    up[1]
+}
+
+#[test]
+fn a_heavier_controller_model_biases_the_estimate_as_virtual_work_predicts() {
+    // m̂ = m_o − e Σ_i w_i(q) / g (docs/model.md, "Model error"): the giver alone, its links 5 %
+    // heavier in its model.
+    let e = 0.05;
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::None;
+    sc.timeline.end = 60.0;
+    sc.controller.model_error.link_mass = e;
+    let (sim, r, obs) = run(&sc, Some(0.5));
+    assert_eq!(outcome(&sim, &r), Some(Outcome::GiverKept));
+    let estimate = obs.rows.last().and_then(|r| r.2[0]).expect("an estimate");
+    let model = &sim.model;
+    let state = &sim.data.state;
+    let w: f64 = Hand::Giver
+        .fingers()
+        .iter()
+        .map(|&i| weight_at_tip(&model.fingers[i], &state.joint_angles(i), model.gravity))
+        .sum();
+    let predicted = model.object.mass - e * w / model.gravity;
+    let rel = (estimate - predicted).abs() / predicted;
+    println!("estimate {estimate} kg, predicted {predicted} kg, relative error {rel:.2e}");
+    assert!(
+        rel < 1e-3,
+        "estimate {estimate}, predicted {predicted}: {rel}"
+    );
+    // The bias is far larger than the tolerance: the test can tell a wrong prediction.
+    assert!((model.object.mass - predicted) / predicted > 1e-2);
+}
+
+fn messages(text: &str) -> String {
+    let source = Source {
+        origin: Origin::File("real.toml".into()),
+        text: text.into(),
+    };
+    match load(source, &[]) {
+        Ok(_) => String::new(),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_real_hand_keys_are_named_with_their_value_and_expectation() {
+    let m = messages("[sensing]\nangle_noise = 0.001\n");
+    assert!(
+        m.contains("sensing.angle_noise") && m.contains("unless controller.period is set"),
+        "{m}"
+    );
+    let m = messages("[controller]\nperiod = 0.001\n[sensing]\ndelay = 0.0015\n");
+    assert!(
+        m.contains("sensing.delay") && m.contains("whole number of control periods"),
+        "{m}"
+    );
+    let m = messages("[controller]\nperiod = -1.0\n");
+    assert!(
+        m.contains("controller.period") && m.contains("positive"),
+        "{m}"
+    );
+    let m = messages("[actuation]\ntorque_limit = [0.01, 0.0, 0.01]\n");
+    assert!(m.contains("actuation.torque_limit[1]"), "{m}");
+    let m = messages("[actuation]\nmotor_time_constant = 0.01\n");
+    assert!(
+        m.contains("actuation.motor_time_constant") && m.contains("controller.period"),
+        "{m}"
+    );
+    let m = messages("[controller.model_error]\nlink_mass = -1.5\n");
+    assert!(m.contains("controller.model_error.link_mass"), "{m}");
+    assert_eq!(
+        messages(
+            "[controller]\nperiod = 0.001\n[sensing]\ndelay = 0.003\nrate = \"differentiated\"\n"
+        ),
+        ""
+    );
+    assert_eq!(messages("[actuation]\ntorque_limit = 0.05\n"), "");
+}
+
+#[test]
+fn noisy_sensors_are_reproducible_by_seed() {
+    let mut sc = Scenario::default();
+    sc.controller.period = Some(1e-3);
+    sc.sensing.angle_noise = 2e-4;
+    sc.sensing.encoder_resolution = 1e-4;
+    sc.sensing.rate = handover::scenario::RateSpec::Differentiated;
+    sc.sensing.delay = 2e-3;
+    sc.timeline.end = 7.5;
+    let (_, _, a) = run(&sc, Some(0.05));
+    let (_, _, b) = run(&sc, Some(0.05));
+    assert_eq!(a.rows, b.rows);
+    sc.sensing.seed = 2;
+    let (_, _, c) = run(&sc, Some(0.05));
+    assert_ne!(a.rows, c.rows);
+}
