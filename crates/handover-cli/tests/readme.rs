@@ -42,6 +42,13 @@ fn readme_key_table_states_the_defaults() {
             assert!(Scenario::default().receiver.load_cap.is_none());
             continue;
         }
+        if stated == "absent" {
+            assert!(
+                lookup(&defaults, key).is_none(),
+                "README says {key} is absent"
+            );
+            continue;
+        }
         let actual = lookup(&defaults, key).unwrap_or_else(|| panic!("README key {key} unknown"));
         let Some(literal) = stated.strip_prefix('`').and_then(|s| s.strip_suffix('`')) else {
             continue; // described in words

@@ -259,7 +259,13 @@ normal = [4.5, 0.3]
 #[test]
 fn the_shipped_sweeps_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sweeps");
-    for name in ["cap-duration.toml", "friction-grip.toml"] {
+    for name in [
+        "cap-duration.toml",
+        "friction-grip.toml",
+        "period-noise.toml",
+        "model-error-limit.toml",
+        "cue-mass-rate.toml",
+    ] {
         handover_cli::sweep::Sweep::read(&root.join(name)).unwrap();
     }
 }

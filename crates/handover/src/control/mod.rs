@@ -7,4 +7,4 @@ pub use grasp::{
     ControlOutput, GraspController, GraspGains, GripLaw, HandMeasurement, HandMode, LoadLaw,
     OpeningGains, Profile, MAX_KNOTS,
 };
-pub use sampled::{Actuation, Held, RateSensing, Sampler, Sensing};
+pub use sampled::{Actuation, ControlClock, Held, RateSensing, Sampler, Sensing};

@@ -96,6 +96,31 @@ impl Actuation {
     }
 }
 
+/// A control clock: instants `origin + k · period` (no drift), k counted from a restart.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlClock {
+    origin: f64,
+    ticks: u64,
+}
+
+impl ControlClock {
+    /// Restarts the count at `origin` [s].
+    pub fn restart(&mut self, origin: f64) {
+        (self.origin, self.ticks) = (origin, 0);
+    }
+
+    /// The first instant of the clock after `t` at `period` [s].
+    pub fn next_after(&mut self, t: f64, period: f64) -> f64 {
+        loop {
+            self.ticks += 1;
+            let n = self.origin + self.ticks as f64 * period;
+            if n > t {
+                return n;
+            }
+        }
+    }
+}
+
 /// What a sampled controller holds between two control instants.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Held {
@@ -114,9 +139,8 @@ pub struct Sampler {
     pub sensing: Sensing,
     /// The next control instant (None: the first time event at which the hand grasps).
     next: Option<f64>,
-    /// Control instants are `origin + k · period` (no drift).
-    origin: f64,
-    ticks: u64,
+    /// Control instants from the first one.
+    clock: ControlClock,
     rng: SplitMix64,
     /// The previous sensed angles (for the differentiated rates).
     previous: Option<[Vector3<f64>; 2]>,
@@ -142,8 +166,7 @@ impl Sampler {
             period,
             sensing,
             next: None,
-            origin: 0.0,
-            ticks: 0,
+            clock: ControlClock::default(),
             rng: SplitMix64::new(
                 sensing
                     .seed
@@ -178,15 +201,9 @@ impl Sampler {
     pub fn sample(&mut self, truth: &HandMeasurement) -> HandMeasurement {
         let t = truth.time;
         if self.next.is_none() {
-            (self.origin, self.ticks) = (t, 0);
+            self.clock.restart(t);
         }
-        self.ticks += 1;
-        let mut n = self.origin + self.ticks as f64 * self.period;
-        while n <= t {
-            self.ticks += 1;
-            n = self.origin + self.ticks as f64 * self.period;
-        }
-        self.next = Some(n);
+        self.next = Some(self.clock.next_after(t, self.period));
         self.samples += 1;
         let s = self.sensing;
         let mut angles = truth.angles;

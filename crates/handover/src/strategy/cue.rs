@@ -20,7 +20,7 @@
 //! and the rise grows without bound. The detector samples v at instants
 //! w / [`DETECTOR_SAMPLES`] apart (time events; a sampled hand's at its control instants).
 
-use crate::control::{GraspController, HandMeasurement};
+use crate::control::{ControlClock, GraspController, HandMeasurement};
 
 /// Detector instants per window.
 pub const DETECTOR_SAMPLES: usize = 50;
@@ -44,7 +44,7 @@ pub struct RampRelative {
     /// The next detector instant (None: not started) [s].
     next: Option<f64>,
     start: f64,
-    ticks: u64,
+    clock: ControlClock,
 }
 
 /// Both fingertips' upward velocity: the lesser of ẏ_t of the two (the hand's own kinematics
@@ -66,7 +66,7 @@ impl RampRelative {
             armed: false,
             next: None,
             start: 0.0,
-            ticks: 0,
+            clock: ControlClock::default(),
         }
     }
 
@@ -74,6 +74,7 @@ impl RampRelative {
     pub fn start(&mut self, t: f64) {
         *self = RampRelative::new(self.window);
         self.start = t;
+        self.clock.restart(t);
         self.next = Some(t);
     }
 
@@ -89,10 +90,7 @@ impl RampRelative {
             _ => return false,
         }
         let period = self.window / DETECTOR_SAMPLES as f64;
-        while self.start + self.ticks as f64 * period <= t {
-            self.ticks += 1;
-        }
-        self.next = Some(self.start + self.ticks as f64 * period);
+        self.next = Some(self.clock.next_after(t, period));
         // Samples that have aged past the window join the reference.
         while self.len > 0 && self.samples[self.first].0 <= t - self.window {
             let v_old = self.samples[self.first].1;

@@ -12,7 +12,9 @@
 //! estimator, opening).
 
 use super::{GiverPhase, PhaseChange, ReceiverPhase};
-use crate::control::{ControlOutput, GraspController, GripLaw, HandMeasurement, HandMode, LoadLaw};
+use crate::control::{
+    ControlClock, ControlOutput, GraspController, GripLaw, HandMeasurement, HandMode, LoadLaw,
+};
 use crate::model::Hand;
 use nalgebra::{Vector2, Vector3};
 use std::fmt;
@@ -238,9 +240,8 @@ pub struct PolicyDriver {
     policy: Box<dyn ControlPolicy>,
     /// The next control instant (None: at the next time event at which the hand grasps).
     next: Option<f64>,
-    /// The periodic instants are `origin + k · period` (no drift): the origin and k.
-    origin: f64,
-    ticks: u64,
+    /// The periodic instants (`origin + k · period`, no drift).
+    clock: ControlClock,
     /// Calls made.
     pub calls: u64,
     /// Whether the hand was opened by the policy (nothing more is called then).
@@ -254,8 +255,7 @@ impl PolicyDriver {
             hand,
             policy,
             next: None,
-            origin: 0.0,
-            ticks: 0,
+            clock: ControlClock::default(),
             calls: 0,
             opened: false,
         }
@@ -355,7 +355,7 @@ impl HandStrategy for PolicyDriver {
         self.apply(hand, m, out, &c)?;
         let next = match c.next_update {
             Some(n) if n > m.time => {
-                (self.origin, self.ticks) = (n, 0);
+                self.clock.restart(n);
                 n
             }
             Some(n) => {
@@ -374,15 +374,9 @@ impl HandStrategy for PolicyDriver {
                     )));
                 }
                 if self.next.is_none() {
-                    (self.origin, self.ticks) = (m.time, 0);
+                    self.clock.restart(m.time);
                 }
-                self.ticks += 1;
-                let mut n = self.origin + self.ticks as f64 * p;
-                while n <= m.time {
-                    self.ticks += 1;
-                    n = self.origin + self.ticks as f64 * p;
-                }
-                n
+                self.clock.next_after(m.time, p)
             }
         };
         self.next = Some(next);
@@ -414,8 +408,7 @@ impl Clone for PolicyDriver {
             hand: self.hand,
             policy: self.policy.boxed_clone(),
             next: self.next,
-            origin: self.origin,
-            ticks: self.ticks,
+            clock: self.clock,
             calls: self.calls,
             opened: self.opened,
         }
