@@ -316,3 +316,112 @@ fn noisy_sensors_are_reproducible_by_seed() {
     let (_, _, c) = run(&sc, Some(0.05));
     assert_ne!(a.rows, c.rows);
 }
+
+fn truth(t: f64, q: f64, rate: f64) -> handover::control::HandMeasurement {
+    handover::control::HandMeasurement {
+        time: t,
+        angles: [Vector3::new(q, -q, 2.0 * q), Vector3::repeat(q)],
+        rates: [Vector3::repeat(rate); 2],
+    }
+}
+
+#[test]
+fn the_sensors_quantise_delay_and_differentiate_as_stated() {
+    use handover::control::{RateSensing, Sampler, Sensing};
+    let period = 1e-3;
+    let omega = 0.3; // a joint turning at 0.3 rad/s
+    let cutoff = 20.0;
+    let sensing = Sensing {
+        encoder_resolution: 0.0,
+        angle_noise: 0.0,
+        rate: RateSensing::Differentiated { cutoff },
+        delay_samples: 3,
+        seed: 1,
+    };
+    let mut s = Sampler::new(period, sensing, 0);
+    let alpha = period / (period + 1.0 / (std::f64::consts::TAU * cutoff));
+    for k in 0..40usize {
+        let t = 1.0 + k as f64 * period;
+        let m = s.sample(&truth(t, omega * t, omega));
+        assert_eq!(m.time, t);
+        // The sample of three instants ago (the first one until there are three).
+        let k_seen = k.saturating_sub(3);
+        let t_seen = 1.0 + k_seen as f64 * period;
+        assert_eq!(m.angles[1][0], omega * t_seen, "k = {k}");
+        // The filtered backward difference of a ramp: ω (1 − (1 − α)^k) at its k-th sample.
+        let expected = omega * (1.0 - (1.0 - alpha).powi(k_seen as i32));
+        assert!(
+            (m.rates[1][0] - expected).abs() < 1e-9,
+            "k = {k}: {} vs {expected}",
+            m.rates[1][0]
+        );
+        // The next instant is on the grid.
+        assert!((s.next_instant(t).unwrap() - (t + period)).abs() < 1e-12);
+    }
+    // Quantisation: multiples of the resolution, within half of it of the truth.
+    let res = 2.0 * std::f64::consts::PI / 4096.0;
+    let mut q = Sampler::new(
+        period,
+        Sensing {
+            encoder_resolution: res,
+            ..Sensing::default()
+        },
+        0,
+    );
+    for k in 0..50 {
+        let a = 0.0137 * k as f64 - 0.3;
+        let m = q.sample(&truth(k as f64 * period, a, 0.0));
+        for v in m.angles.iter().flat_map(|v| v.iter()) {
+            let n = v / res;
+            assert!(
+                (n - n.round()).abs() < 1e-9,
+                "{v} is not a multiple of {res}"
+            );
+        }
+        assert!((m.angles[0][0] - a).abs() <= 0.5 * res + 1e-15);
+        assert!((m.angles[0][2] - 2.0 * a).abs() <= 0.5 * res + 1e-15);
+    }
+}
+
+#[test]
+fn the_motor_lag_is_the_exact_first_order_response_between_instants() {
+    let mut sc = Scenario::default();
+    sc.receiver.behaviour = BehaviourSpec::None;
+    sc.timeline.end = 1.0;
+    let period = 2e-3;
+    let tau = 1e-3;
+    sc.controller.period = Some(period);
+    sc.actuation.motor_time_constant = Some(tau);
+    let (_, r, obs) = run(&sc, Some(period / 4.0));
+    assert!(!matches!(r.termination, Termination::Failed(_)));
+    // Three recorded instants inside one interval, h apart: under a held command u_c,
+    // (u3 − u2) / (u2 − u1) = e^(−h/τ).
+    let h = period / 4.0;
+    let ratio = (-h / tau).exp();
+    let mut checked = 0;
+    for w in obs.rows.windows(3) {
+        let [a, b, c] = [&w[0], &w[1], &w[2]];
+        let k = |t: f64| ((t / period) - 1e-6).floor() as i64;
+        let inside = |t: f64| (t / period - (t / period).round()).abs() > 1e-6;
+        if !(inside(a.0) && inside(b.0) && inside(c.0) && k(a.0) == k(c.0)) {
+            continue;
+        }
+        for i in 0..2 {
+            for j in 0..3 {
+                let (d1, d2) = (b.1[i][j] - a.1[i][j], c.1[i][j] - b.1[i][j]);
+                if d1.abs() > 1e-9 {
+                    assert!(
+                        (d2 / d1 - ratio).abs() < 1e-6,
+                        "t = {}: finger {} joint {}: {} vs {ratio}",
+                        a.0,
+                        i + 1,
+                        j + 1,
+                        d2 / d1
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
