@@ -73,7 +73,7 @@ pub fn screen(summary: &Summary, outputs: &str) -> String {
         lines.insert(
             lines.len() - 3,
             format!(
-                "  unmodelled overlap      {:.2e} m (a fingertip over an end or corner of the object)",
+                "  unmodelled overlap      {:.2e} m (a separated fingertip inside the object's outline)",
                 this.max_unmodelled_overlap
             ),
         );

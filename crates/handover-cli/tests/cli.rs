@@ -74,6 +74,8 @@ preset_tests! {
     preset_slow => "slow",
     preset_hesitant => "hesitant",
     preset_noisy => "noisy",
+    preset_wedge_hands_over => "wedge",
+    preset_hexagon_hands_over => "hexagon",
 }
 
 #[test]

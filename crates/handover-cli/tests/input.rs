@@ -266,7 +266,8 @@ fn messages_have_no_serde_internals() {
     let err = set_errors("object=3").join("\n");
     assert!(
         err.contains(
-            "object = 3: expected a table with the keys height, inertia, mass, pose, width"
+            "object = 3: expected a table with the keys height, inertia, mass, pose, \
+             uniform_inertia, vertices, width"
         ),
         "{err}"
     );

@@ -4,7 +4,7 @@
 //! Layout of x ∈ R¹⁵ (and of ẋ): `[q_1 (0..3), q_2 (3..6), q_3 (6..9), q_4 (9..12), x_o (12),
 //! y_o (13), θ_o (14)]`; joint angles in rad, object position in m, θ_o in rad.
 
-use crate::model::{Hand, FINGERS, OBJECT};
+use crate::model::{Feature, Hand, FINGERS, OBJECT};
 use nalgebra::{SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -88,6 +88,9 @@ pub struct State {
     pub velocity: Coordinates,
     /// Mode of each finger's contact.
     pub modes: [ContactMode; FINGERS],
+    /// The edge or vertex each touching contact is on (docs/model.md, "Object shapes"); a
+    /// separated contact's frame is taken at the feature nearest its tip instead.
+    pub features: [Feature; FINGERS],
     /// Rolling constant C_i = t_ciᵀ(p_ti − p_o) + r(φ_i − θ_o) fixed when the rolling contact
     /// was made [m] (position-level form of eq. 3).
     pub rolling_reference: [f64; FINGERS],

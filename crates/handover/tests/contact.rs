@@ -34,7 +34,7 @@ use handover::scenario::{BehaviourSpec, FrictionKind, Scenario};
 use handover::sim::{Event, EventKind, ModeReason, Options, Report, Simulation, Termination};
 use handover::state::{ContactMode, Coordinates, SlipDirection, State};
 use handover::strategy::GiverStrategyKind;
-use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix2x3, Vector2, Vector3};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
@@ -261,14 +261,7 @@ fn impact_setup(
     parked[1] = Vector3::new(PI / 2.0 - 0.5, 0.0, 0.0);
     let mut state = placed_state(&model, &pose, &[None; FINGERS], &parked).unwrap();
     state.locked = [false, true, true, true];
-    let jac = model.fingers[0].tip_jacobian(&q0);
-    let mut a = Matrix3::zeros();
-    for k in 0..3 {
-        a[(0, k)] = jac[(0, k)];
-        a[(1, k)] = jac[(1, k)];
-        a[(2, k)] = 1.0;
-    }
-    let qd = a.try_inverse().unwrap() * Vector3::new(speed, 0.0, 0.0);
+    let qd = common::tip_rates(&model.fingers[0], &q0, Vector2::new(speed, 0.0));
     state.set_joint_rates(0, &qd);
     for k in 0..3 {
         state.velocity[OBJECT + k] = object_velocity[k];
@@ -549,11 +542,9 @@ fn slide_events(rec: &Recorder, report: &Report) -> (f64, f64) {
     }
     assert!((slide[0].0 - slide[1].0).abs() <= 1e-9);
     let t_slide = slide[0].0;
-    let t_off = ev
-        .iter()
-        .find(|e| e.4 == ModeReason::OffFace)
-        .expect("the contacts reach the face's end")
-        .0;
+    let t_off = rec
+        .first_corner()
+        .expect("the contacts reach the face's end");
     assert!(!matches!(report.termination, Termination::Failed(_)));
 
     (t_slide, t_off)
@@ -1205,13 +1196,14 @@ fn fingertip_coming_back_past_the_end_of_its_face_is_not_struck_from_inside_the_
         worst = worst.max(-k.gap);
     }
     assert!(worst <= 1e-9, "an impact at {worst:e} m of penetration");
-    // Passing the end of the face, the tips overlap the object's corners, where contact is not
-    // modelled: the run says so rather than resolving it.
+    // Passing the end of the face, the tips go onto the object's corners as contacts: nothing
+    // overlaps the object.
+    assert!(rec.first_corner().is_some(), "no contact reached a corner");
     assert!(
-        rec.events
+        !rec.events
             .iter()
             .any(|e| matches!(e.kind, EventKind::Overlap { .. })),
-        "no overlap reported"
+        "an overlap reported"
     );
 }
 
@@ -1267,11 +1259,7 @@ fn check_squeeze_energy_balance() {
     let (_, _, _, rec) = slide_run();
     let ev = rec.contact_events();
     let t_slide = ev[0].0;
-    let t_off = ev
-        .iter()
-        .find(|e| e.4 == ModeReason::OffFace)
-        .expect("off face")
-        .0;
+    let t_off = rec.first_corner().expect("off face");
     let sliding = rec.samples_between(t_slide, t_off);
     let whole = rec.samples_between(-1.0, t_off);
     let (balance, rise, rate, growth) = energy_balance(0.02, &sliding, &rec.events);
@@ -1317,12 +1305,7 @@ fn check_squeeze_energy_balance() {
 /// 7 s, the object slides out past the receiver's fingertips at ≈ 7.06 s.
 fn check_weak_receiver_energy_balance() {
     for run in &weak_runs()[..2] {
-        let ev = run.rec.contact_events();
-        let t_off = ev
-            .iter()
-            .find(|e| e.4 == ModeReason::OffFace)
-            .expect("off face")
-            .0;
+        let t_off = run.rec.first_corner().expect("off face");
         let w = run.rec.samples_between(6.0, t_off);
         let (balance, rise, rate, growth) = energy_balance(1.0, &w, &run.rec.events);
         let s = run.rec.samples_between(6.9, t_off);

@@ -44,6 +44,7 @@ proptest! {
         let p_o = tip - rot(theta, Vector2::new(offset, height));
         let pose = Vector3::new(p_o.x, p_o.y, theta);
         let placement = Placement {
+            edge: None,
             contact_height: height,
             orientation: Finger::orientation(&q),
             elbow: if positive_elbow { Elbow::Positive } else { Elbow::Negative },

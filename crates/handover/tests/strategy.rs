@@ -208,7 +208,8 @@ fn two_hand_equilibrium_holds_once_settled() {
         );
         assert!(worst <= 1e-6, "{}: {worst:e}", s.name);
     }
-    assert_eq!(stages[1].relations.len(), 12 + 6);
+    // Per finger (16), (17), (12); (18); Newton–Euler of the object (3); (19)–(23).
+    assert_eq!(stages[1].relations.len(), 12 + 1 + 3 + 5);
 }
 
 /// V and the dissipated energy at the phase boundaries of a run.

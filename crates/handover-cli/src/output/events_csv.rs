@@ -24,7 +24,7 @@ pub const EVENTS_HEADER: [&str; 3 + 2 * FINGERS] = [
 /// The event file.
 pub struct EventsCsv;
 
-/// The `kind` column: `phase`, `contact`, `impact`, `overlap`, `sleep` or `dropped`.
+/// The `kind` column: `phase`, `contact`, `feature`, `impact`, `overlap`, `sleep` or `dropped`.
 pub fn event_kind(kind: &EventKind) -> &'static str {
     kind.name()
 }

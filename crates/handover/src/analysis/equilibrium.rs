@@ -2,11 +2,17 @@
 //! both. Forces f_i, λ_i are the multipliers the dynamics computed at the state; N̂_i and m̂ are
 //! the controllers' estimates; Y_i are the contact heights. Eq. (14) is read with f_d / r, like
 //! (20) (the printed 2r is a misprint, docs/model.md, "The paper's misprints").
+//!
+//! For an object of any shape (docs/model.md, "Equilibria of any shape") the relations that hold
+//! are the object's Newton–Euler balance with the simulated contact forces, (9)/(10) and
+//! (16)/(17) per finger, (12) per finger and (13)/(18); (11), (14), (15) and (19)–(23) are
+//! evaluated only where the hands touch the box's parallel faces (edges whose outward normals
+//! are ∓x_O).
 
 use crate::closed_loop::ClosedLoop;
 use crate::control::GraspController;
 use crate::dynamics::{DynamicsError, Evaluation};
-use crate::model::{Hand, Model, FINGERS};
+use crate::model::{face_of, Feature, Hand, Model, FINGERS, OBJECT};
 use crate::state::State;
 use nalgebra::Vector2;
 use serde::Serialize;
@@ -113,6 +119,57 @@ fn finger_relations(
     }
 }
 
+/// Whether the fingers touch parallel faces as the box's: each on an edge whose outward normal
+/// is −x_O for fingers 1, 3 and +x_O for fingers 2, 4 (the contact heights Y_i are then the
+/// object frame's y coordinates, as (11), (14), (15), (19)–(23) read them).
+fn on_parallel_faces(model: &Model, state: &State, fingers: &[usize]) -> bool {
+    fingers.iter().all(|&i| {
+        state.modes[i].touching()
+            && matches!(state.features[i], Feature::Edge(k)
+                if model.object.shape.normal(k) == -face_of(i).normal_in_object())
+    })
+}
+
+/// The object's Newton–Euler balance (the object rows of eq. 5) with the simulated contact
+/// forces: m_o ẍ_o, m_o ÿ_o and I_o θ̈_o against the sum of the contact forces f_i n_ci + λ_i t_ci
+/// and the weight, and the sum of their moments about the centre of mass, each force applied at
+/// the object's material point of its contact (the contact point on an edge, the vertex).
+fn newton_euler(out: &mut Vec<Relation>, model: &Model, state: &State, e: &Evaluation) {
+    let o = &model.object;
+    let weight = o.mass * model.gravity;
+    let (s, c) = state.object_angle().sin_cos();
+    let mut force = Vector2::new(0.0, -weight);
+    let mut moment = 0.0;
+    let mut size = weight;
+    for i in 0..FINGERS {
+        if !state.modes[i].touching() {
+            continue;
+        }
+        let k = &e.contacts[i];
+        let f = k.normal * e.normal_force[i] + k.tangent * e.tangential_force[i];
+        let p = k.point_in_object;
+        let arm = Vector2::new(c * p.x - s * p.y, s * p.x + c * p.y);
+        force += f;
+        moment += arm.x * f.y - arm.y * f.x;
+        size = size.max(f.norm());
+    }
+    let a = &e.acceleration;
+    let arm_scale = 0.5 * o.width.max(o.height);
+    for (equation, lhs, rhs, scale) in [
+        ("(5) x", o.mass * a[OBJECT], force.x, size),
+        ("(5) y", o.mass * a[OBJECT + 1], force.y, size),
+        ("(5) θ", o.inertia * a[OBJECT + 2], moment, size * arm_scale),
+    ] {
+        out.push(Relation::new(
+            equation.into(),
+            "Newton–Euler of the object with the contact forces",
+            lhs,
+            rhs,
+            scale,
+        ));
+    }
+}
+
 fn grip_now(controller: &GraspController, state: &State, hand: Hand) -> f64 {
     controller.update(&state.hand_measurement(hand)).grip_force
 }
@@ -146,15 +203,7 @@ pub fn one_hand_relations(
         1.0,
         ("(9)", "(10)"),
     );
-    let t1 = grip * (y[0] - y[1]);
-    let t2 = 0.5 * weight * theta.sin() * (y[0] + y[1]);
-    out.push(Relation::new(
-        "(11)".into(),
-        "moment balance of the object",
-        t1 + t2,
-        0.0,
-        t1.abs().max(t2.abs()),
-    ));
+    newton_euler(&mut out, model, state, &e);
     if let Some(mhat) = hand.mass_estimate(&m.angles) {
         out.push(Relation::new(
             "(13)".into(),
@@ -164,6 +213,18 @@ pub fn one_hand_relations(
             model.object.mass,
         ));
     }
+    if !on_parallel_faces(model, state, &fingers) {
+        return Ok(out);
+    }
+    let t1 = grip * (y[0] - y[1]);
+    let t2 = 0.5 * weight * theta.sin() * (y[0] + y[1]);
+    out.push(Relation::new(
+        "(11)".into(),
+        "moment balance of the object",
+        t1 + t2,
+        0.0,
+        t1.abs().max(t2.abs()),
+    ));
     out.push(Relation::new(
         "(14)".into(),
         "sum of tangential estimates (read with f_d / r)",
@@ -228,6 +289,10 @@ pub fn two_hand_relations(
             model.object.mass,
             model.object.mass,
         ));
+    }
+    newton_euler(&mut out, model, state, &e);
+    if !on_parallel_faces(model, state, &[0, 1, 2, 3]) {
+        return Ok(out);
     }
     let a = f_d * (y[0] - y[1]);
     let b = f_init * (y[2] - y[3]);

@@ -7,7 +7,7 @@
 
 use super::law::{ContactLaw, FORCE_TOLERANCE, SPEED_TOLERANCE};
 use crate::closed_loop::ClosedLoop;
-use crate::dynamics::contact::clearance;
+use crate::dynamics::contact::{clearance, feature_margin};
 use crate::model::{Model, FINGERS};
 use crate::state::{ContactMode, State};
 use crate::strategy::HandStrategy;
@@ -21,10 +21,11 @@ pub enum Guard {
     Cone(usize),
     /// Slip speed along the slip direction of a sliding contact whose slip has begun.
     SlipStop(usize),
-    /// h_o/2 − |Y_i| of a touching contact (the contact point leaves the face).
-    OffFace(usize),
-    /// Clearance of a separated, unlocked fingertip from the object's outline (an impact in
-    /// front of the face, an overlap elsewhere).
+    /// The margin of a touching contact on its feature (an edge's end reached: onto the vertex;
+    /// a vertex's adjacent edge reached: onto that edge), [`feature_margin`].
+    Feature(usize),
+    /// Clearance of a separated, unlocked fingertip from the object's outline, its distance to
+    /// the nearest edge or vertex (an impact there).
     Clearance(usize),
     /// The giver's strategy guard (Algorithm 1: m̂ while following).
     Giver,
@@ -50,7 +51,7 @@ pub const GUARDS: usize = 6 * FINGERS + 2;
 const INACTIVE: f64 = f64::INFINITY;
 
 impl Guard {
-    /// Every guard, in slot order: per finger tension, cone, slip stop, off face, clearance;
+    /// Every guard, in slot order: per finger tension, cone, slip stop, feature, clearance;
     /// then the giver's and the receiver's; then each finger's wake guard.
     pub fn all() -> impl Iterator<Item = Guard> {
         (0..GUARDS).map(Guard::from_slot)
@@ -67,7 +68,7 @@ impl Guard {
             (i, 0) => Guard::Tension(i),
             (i, 1) => Guard::Cone(i),
             (i, 2) => Guard::SlipStop(i),
-            (i, 3) => Guard::OffFace(i),
+            (i, 3) => Guard::Feature(i),
             (i, _) => Guard::Clearance(i),
         }
     }
@@ -78,7 +79,7 @@ impl Guard {
             Guard::Tension(i) => 5 * i,
             Guard::Cone(i) => 5 * i + 1,
             Guard::SlipStop(i) => 5 * i + 2,
-            Guard::OffFace(i) => 5 * i + 3,
+            Guard::Feature(i) => 5 * i + 3,
             Guard::Clearance(i) => 5 * i + 4,
             Guard::Giver => 5 * FINGERS,
             Guard::Receiver => 5 * FINGERS + 1,
@@ -92,7 +93,7 @@ impl Guard {
             Guard::Tension(_) => "tension",
             Guard::Cone(_) => "cone",
             Guard::SlipStop(_) => "slip-stop",
-            Guard::OffFace(_) => "off-face",
+            Guard::Feature(_) => "feature",
             Guard::Clearance(_) => "clearance",
             Guard::Giver => "giver",
             Guard::Receiver => "receiver",
@@ -106,7 +107,7 @@ impl Guard {
             Guard::Tension(i)
             | Guard::Cone(i)
             | Guard::SlipStop(i)
-            | Guard::OffFace(i)
+            | Guard::Feature(i)
             | Guard::Clearance(i)
             | Guard::Wake(i) => Some(i),
             Guard::Giver | Guard::Receiver => None,
@@ -120,8 +121,7 @@ impl Guard {
 
     /// How far below zero a value the mode resolution accepted may lie and still count as zero
     /// (a force or slip guard accepted at, say, f = −1e-12 N restarts at zero, so that its next
-    /// step still sees it cross); 0 for the guards that are not resolved that way (a small
-    /// overlap off the face stays reported).
+    /// step still sees it cross); 0 for the guards that are not resolved that way.
     pub fn resolution_slack(self) -> f64 {
         match self {
             Guard::Tension(_) | Guard::Cone(_) => FORCE_TOLERANCE,
@@ -133,7 +133,7 @@ impl Guard {
     /// Whether a contact guard can be active for a contact in `mode` (a cheap pre-test).
     fn applies(self, mode: ContactMode, at: &GuardInputs) -> bool {
         match self {
-            Guard::Tension(_) | Guard::OffFace(_) => mode.touching(),
+            Guard::Tension(_) | Guard::Feature(_) => mode.touching(),
             Guard::Cone(_) => mode == ContactMode::Rolling && at.law.mu.is_finite(),
             Guard::SlipStop(i) => matches!(mode, ContactMode::Sliding(_)) && at.slip_armed[i],
             Guard::Clearance(i) => !mode.touching() && !at.state.locked[i],
@@ -157,15 +157,17 @@ impl Guard {
                 }
                 _ => None,
             },
-            Guard::OffFace(i) if state.modes[i].touching() => {
-                Some(law.face_margin(e.contacts[i].point_in_object.y))
-            }
-            // A separated fingertip can strike its face only where the face is: beyond the
-            // face's ends (|Y| > h_o / 2) it passes the object (corners are not modelled). The
-            // tip's clearance from the object's outline equals the gap in front of the face: a
-            // crossing there is an impact; anywhere else it is reported as an overlap.
+            Guard::Feature(i) if state.modes[i].touching() => Some(feature_margin(
+                &at.model.object.shape,
+                state.features[i],
+                &e.contacts[i].tip_in_object,
+            )),
+            // A separated fingertip's clearance is its distance to the nearest edge or vertex
+            // (the feature its frame is taken at): a crossing is an impact there.
+            // (The frame of a separated, unlocked contact is at its nearest feature: its gap is
+            // the clearance.)
             Guard::Clearance(i) if !state.modes[i].touching() && !state.locked[i] => {
-                Some(law.clearance_margin(clearance(at.model, i, &e.contacts[i])))
+                Some(law.clearance_margin(e.contacts[i].gap))
             }
             Guard::Wake(i) if at.sleeping[i] => {
                 Some(clearance(at.model, i, &e.contacts[i]) - WAKE_CLEARANCE)
@@ -217,7 +219,7 @@ impl GuardValues {
                 Guard::Tension(i),
                 Guard::Cone(i),
                 Guard::SlipStop(i),
-                Guard::OffFace(i),
+                Guard::Feature(i),
                 Guard::Clearance(i),
                 Guard::Wake(i),
             ];

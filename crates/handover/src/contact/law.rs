@@ -4,9 +4,13 @@
 //!
 //! | mode | valid while | leaves when (guard) |
 //! |---|---|---|
-//! | rolling | f ≥ 0, \|λ\| ≤ μ f, \|Y\| ≤ h_o/2 | f < 0 (tension), μ f − \|λ\| < 0 (cone), \|Y\| > h_o/2 (off face) |
-//! | sliding ± | f ≥ 0, slip along ±t, \|Y\| ≤ h_o/2 | f < 0, ±v < 0 once armed (slip stop), off face |
-//! | separated | clearance ≥ 0 | clearance < 0: an impact in front of the face, an overlap elsewhere |
+//! | rolling | f ≥ 0, \|λ\| ≤ μ f | f < 0 (tension), μ f − \|λ\| < 0 (cone) |
+//! | sliding ± | f ≥ 0, slip along ±t | f < 0, ±v < 0 once armed (slip stop) |
+//! | separated | clearance ≥ 0 | clearance < 0: an impact on the nearest edge or vertex |
+//!
+//! A touching contact is on one feature of the object (an edge or a vertex); its margin there
+//! going negative moves it onto the next feature in the same mode (`Guard::Feature`,
+//! [`crate::dynamics::contact::feature_margin`]).
 
 use crate::dynamics::{ContactFrame, Evaluation};
 use crate::model::{Friction, Model, OBJECT};
@@ -44,7 +48,8 @@ pub enum ModeReason {
     ConeExceeded,
     /// The slip velocity crossed zero with the cone satisfied.
     SlipStopped,
-    /// The contact point left the face.
+    /// The contact point left the face (the box's faces before its corners were contacts; no
+    /// longer produced: a contact passing the end of an edge goes onto the vertex).
     OffFace,
     /// The fingertip struck the face.
     Impact,
@@ -197,11 +202,6 @@ impl ContactLaw {
         let f = c.normal_force;
         let lambda = c.tangential_force;
         match mode {
-            ContactMode::Rolling | ContactMode::Sliding(_)
-                if c.height().abs() > self.half_height =>
-            {
-                Some((ContactMode::Separated, ModeReason::OffFace))
-            }
             ContactMode::Rolling | ContactMode::Sliding(_) if f < 0.0 => {
                 Some((ContactMode::Separated, ModeReason::Tension))
             }
@@ -225,8 +225,7 @@ impl ContactLaw {
                 if !locked
                     && c.frame.gap < -GAP_SLACK
                     && c.frame.gap >= -INSIDE
-                    && c.frame.approach_velocity > 0.0
-                    && c.height().abs() <= self.half_height =>
+                    && c.frame.approach_velocity > 0.0 =>
             {
                 Some((ContactMode::Rolling, ModeReason::Impact))
             }
@@ -263,10 +262,8 @@ impl ContactLaw {
     }
 
     /// Whether the search over mode combinations may change this contact: an unlocked finger
-    /// whose contact point is on the face and that touches or is at zero gap.
+    /// that touches or is at zero gap.
     pub fn searchable(&self, mode: ContactMode, locked: bool, frame: &ContactFrame) -> bool {
-        !locked
-            && frame.point_in_object.y.abs() <= self.half_height
-            && (mode.touching() || frame.gap.abs() <= GAP_TOLERANCE)
+        !locked && (mode.touching() || frame.gap.abs() <= GAP_TOLERANCE)
     }
 }

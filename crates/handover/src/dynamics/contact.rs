@@ -14,8 +14,15 @@
 //!
 //! A ẋ is the velocity of the fingertip's material point at the contact relative to the
 //! object's, along t_ci: the slip velocity. D ẋ = −ġ_i is the approach velocity.
+//!
+//! Those are the rows of a contact on an edge of the object (n_ci the edge's inward normal, l/2
+//! the edge line's distance from the centre of mass). On a vertex v (docs/model.md, "Object
+//! shapes"), n_ci = (p_v − p_ti)/ρ along the tip centre → vertex line (ρ = |p_v − p_ti|), the gap
+//! is ρ − r, and the rows have the same form with the vertex's offset p_v − p_o in place of
+//! p̂_oci: D ẋ = −ρ̇ and A ẋ = t_ciᵀ(ṗ_ti − ṗ_v) + r φ̇_i, the tip's material point at the
+//! contact moving with the vertex when A ẋ = 0.
 
-use crate::model::{face_of, FingerKinematics, Model};
+use crate::model::{default_edge, Feature, FingerKinematics, Model, Polygon};
 use nalgebra::{Vector2, Vector3};
 
 /// One constraint row (or force column) split into its finger and object parts; its entries for
@@ -51,20 +58,27 @@ impl Row {
     }
 }
 
-/// Contact quantities of one finger with its face.
+/// Contact quantities of one finger with a feature (edge or vertex) of the object.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ContactFrame {
+    /// The edge or vertex the frame is taken at.
+    pub feature: Feature,
+    /// Tip centre in the object frame, R(θ_o)ᵀ(p_ti − p_o) [m].
+    pub tip_in_object: Vector2<f64>,
     /// Inward normal n_ci in {P}.
     pub normal: Vector2<f64>,
     /// Tangent t_ci = R(π/2) n_ci in {P}.
     pub tangent: Vector2<f64>,
-    /// Contact point in the object frame, ^o p_oci = [X_i, Y_i] [m].
+    /// Contact point in the object frame, ^o p_oci = [X_i, Y_i] [m] (on a vertex: the vertex).
     pub point_in_object: Vector2<f64>,
     /// Contact point p_ci = p_ti + r n_ci in {P} [m].
     pub point: Vector2<f64>,
-    /// Gap g_i = −n_ciᵀ(p_ti − p_o) − (l/2 + r) [m]: zero in contact, positive apart.
+    /// Gap g_i = −n_ciᵀ(p_ti − p_o) − (l/2 + r) [m] (on a vertex ρ − r): zero in contact,
+    /// positive apart.
     pub gap: f64,
-    /// Rolling function Φ_A,i = t_ciᵀ(p_ti − p_o) + r(φ_i − θ_o) [m].
+    /// Rolling function Φ_A,i = t_ciᵀ(p_ti − p_o) + r(φ_i − θ_o) [m] (on a vertex
+    /// r(φ_i − θ_o − β_i), β_i the angle of n_ci in the object frame from the vertex's inward
+    /// bisector).
     pub rolling_coordinate: f64,
     /// Normal row [D_ii D_i5] (eq. 2), the gradient of −g_i.
     pub normal_row: Row,
@@ -85,7 +99,13 @@ fn rot((s, c): (f64, f64), v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
-/// Contact frame of finger `i`, given its kinematics and the object's pose and twist.
+#[inline]
+fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Contact frame of finger `i` on the edge facing it ([`default_edge`]), given its kinematics
+/// and the object's pose and twist.
 ///
 /// `object_pose` and `object_twist` are [x_o, y_o, θ_o] and their rates.
 pub fn contact_frame(
@@ -96,45 +116,69 @@ pub fn contact_frame(
     object_pose: &Vector3<f64>,
     object_twist: &Vector3<f64>,
 ) -> ContactFrame {
+    let feature = Feature::Edge(default_edge(&model.object, i));
+    contact_frame_on(model, i, feature, kin, qd, object_pose, object_twist)
+}
+
+/// Contact frame of finger `i` on `feature`.
+pub fn contact_frame_on(
+    model: &Model,
+    i: usize,
+    feature: Feature,
+    kin: &FingerKinematics,
+    qd: &Vector3<f64>,
+    object_pose: &Vector3<f64>,
+    object_twist: &Vector3<f64>,
+) -> ContactFrame {
+    let sc = object_pose.z.sin_cos();
     contact_frame_with(
         model,
         i,
+        Some(feature),
         kin,
         qd,
         object_pose,
         object_twist,
-        object_pose.z.sin_cos(),
+        sc,
     )
 }
 
-/// [`contact_frame`] with (sin θ_o, cos θ_o) given.
+/// [`contact_frame_on`] with (sin θ_o, cos θ_o) given; `None` takes the feature nearest the
+/// tip centre ([`Polygon::nearest`]).
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn contact_frame_with(
     model: &Model,
     i: usize,
+    feature: Option<Feature>,
     kin: &FingerKinematics,
     qd: &Vector3<f64>,
     object_pose: &Vector3<f64>,
     object_twist: &Vector3<f64>,
     sc: (f64, f64),
 ) -> ContactFrame {
-    let r = model.fingers[i].tip_radius;
-    let half = 0.5 * model.object.width;
-    let theta = object_pose.z;
-    let thetad = object_twist.z;
+    let shape = &model.object.shape;
     let p_o = Vector2::new(object_pose.x, object_pose.y);
-    let v_o = Vector2::new(object_twist.x, object_twist.y);
-    let n = rot(sc, face_of(i).normal_in_object());
-    let t = Vector2::new(-n.y, n.x);
-
     let rel = kin.tip - p_o; // p_ti − p_o
-    let rel_v = kin.tip_velocity - v_o;
-    let point = kin.tip + r * n;
-    let p_oc = point - p_o;
-    let point_in_object = rot((-sc.0, sc.1), p_oc);
-
+    let tip_in_object = rot((-sc.0, sc.1), rel);
+    let feature = feature.unwrap_or_else(|| shape.nearest(&tip_in_object).0);
+    let inputs = FrameInputs {
+        model,
+        i,
+        kin,
+        pose: object_pose,
+        twist: object_twist,
+        sc,
+        rel,
+    };
+    let at = match feature {
+        Feature::Edge(k) => edge_geometry(&inputs, k),
+        Feature::Vertex(k) => vertex_geometry(&inputs, k),
+    };
+    let r = model.fingers[i].tip_radius;
+    let (n, t) = (at.normal, at.tangent);
     // p̂ = [b, −a] for p = [a, b]; n·p̂ = n × p = t·p and t·p̂ = −n·p.
-    let p_hat = Vector2::new(p_oc.y, -p_oc.x);
+    let p_hat = Vector2::new(at.arm.y, -at.arm.x);
     let n_jv = kin.jacobian.transpose() * n;
     let t_jv = kin.jacobian.transpose() * t;
     let normal_row = Row {
@@ -145,41 +189,172 @@ pub(crate) fn contact_frame_with(
         finger: t_jv + Vector3::repeat(r),
         object: Vector3::new(-t.x, -t.y, t.dot(&p_hat)),
     };
-    let normal_bias =
-        n.dot(&kin.tip_bias) + 2.0 * thetad * t.dot(&rel_v) - thetad * thetad * n.dot(&rel);
-    let tangent_bias =
-        t.dot(&kin.tip_bias) - 2.0 * thetad * n.dot(&rel_v) - thetad * thetad * t.dot(&rel);
     ContactFrame {
+        feature,
+        tip_in_object,
         normal: n,
         tangent: t,
-        point_in_object,
-        point,
-        gap: -n.dot(&rel) - (half + r),
-        rolling_coordinate: t.dot(&rel) + r * (kin.orientation - theta),
+        point_in_object: at.point_in_object,
+        point: kin.tip + r * n,
+        gap: at.gap,
+        rolling_coordinate: at.rolling_coordinate,
         normal_row,
         tangent_row,
-        normal_bias,
-        tangent_bias,
+        normal_bias: at.normal_bias,
+        tangent_bias: at.tangent_bias,
         approach_velocity: normal_row.dot(qd, object_twist),
         slip_velocity: tangent_row.dot(qd, object_twist),
     }
 }
 
-/// Distance from finger `i`'s tip surface to the object's rectangular outline: positive apart,
-/// negative overlapping; in front of the face (|Y| ≤ h_o/2, tip outside) it is the gap g_i [m].
+/// What a feature gives a contact frame: the normal and tangent, the object's contact point in
+/// {O} and its offset p − p_o in {P} (the rows' lever arm), the gap, the rolling coordinate and
+/// the velocity products.
+struct FeatureGeometry {
+    normal: Vector2<f64>,
+    tangent: Vector2<f64>,
+    point_in_object: Vector2<f64>,
+    arm: Vector2<f64>,
+    gap: f64,
+    rolling_coordinate: f64,
+    normal_bias: f64,
+    tangent_bias: f64,
+}
+
+/// What both features' geometry reads: finger `i`'s kinematics, the object's pose and twist,
+/// (sin θ_o, cos θ_o) and p_ti − p_o.
+struct FrameInputs<'a> {
+    model: &'a Model,
+    i: usize,
+    kin: &'a FingerKinematics,
+    pose: &'a Vector3<f64>,
+    twist: &'a Vector3<f64>,
+    sc: (f64, f64),
+    rel: Vector2<f64>,
+}
+
+/// On edge k: the paper's frame with that edge's inward normal and tangent, the contact point
+/// p_ti + r n_ci.
+#[inline]
+fn edge_geometry(at: &FrameInputs, k: usize) -> FeatureGeometry {
+    let (kin, sc, rel) = (at.kin, at.sc, at.rel);
+    let shape = &at.model.object.shape;
+    let r = at.model.fingers[at.i].tip_radius;
+    let half = shape.offset(k);
+    let (theta, thetad) = (at.pose.z, at.twist.z);
+    let p_o = Vector2::new(at.pose.x, at.pose.y);
+    let v_o = Vector2::new(at.twist.x, at.twist.y);
+    let n = rot(sc, -shape.normal(k));
+    let t = Vector2::new(-n.y, n.x);
+    let rel_v = kin.tip_velocity - v_o;
+    let p_oc = kin.tip + r * n - p_o;
+    FeatureGeometry {
+        normal: n,
+        tangent: t,
+        point_in_object: rot((-sc.0, sc.1), p_oc),
+        arm: p_oc,
+        gap: -n.dot(&rel) - (half + r),
+        rolling_coordinate: t.dot(&rel) + r * (kin.orientation - theta),
+        normal_bias: n.dot(&kin.tip_bias) + 2.0 * thetad * t.dot(&rel_v)
+            - thetad * thetad * n.dot(&rel),
+        tangent_bias: t.dot(&kin.tip_bias)
+            - 2.0 * thetad * n.dot(&rel_v)
+            - thetad * thetad * t.dot(&rel),
+    }
+}
+
+/// On vertex k: the normal along the tip centre → vertex line, the object's contact point the
+/// vertex itself (a material point of the object).
+#[inline]
+fn vertex_geometry(at: &FrameInputs, k: usize) -> FeatureGeometry {
+    let (kin, sc, rel) = (at.kin, at.sc, at.rel);
+    let shape = &at.model.object.shape;
+    let r = at.model.fingers[at.i].tip_radius;
+    let (theta, thetad) = (at.pose.z, at.twist.z);
+    let v_o = Vector2::new(at.twist.x, at.twist.y);
+    let vertex = shape.vertex(k);
+    let p_v = rot(sc, vertex); // p_v − p_o
+    let d = p_v - rel; // p_v − p_ti
+    let rho = d.norm();
+    let n = d / rho;
+    let t = Vector2::new(-n.y, n.x);
+    // ḋ = ṗ_v − ṗ_ti with ṗ_v = ṗ_o + θ̇ ẑ × (p_v − p_o).
+    let d_dot = v_o + thetad * Vector2::new(-p_v.y, p_v.x) - kin.tip_velocity;
+    let (nd, td) = (n.dot(&d_dot), t.dot(&d_dot));
+    // d/dt (−ρ̇) and d/dt (t·(ṗ_t − ṗ_v) + r φ̇) less the rows times ẍ; ṅ = t (t·ḋ)/ρ.
+    let w2 = thetad * thetad;
+    // β: the angle of n in the object frame from the vertex's inward bisector (continuous
+    // within the vertex's region, which spans less than π).
+    let n_body = rot((-sc.0, sc.1), n);
+    let bisector = shape.normal(shape.previous_edge(k)) + shape.normal(k);
+    let beta = cross(&-bisector, &n_body).atan2(-bisector.dot(&n_body));
+    FeatureGeometry {
+        normal: n,
+        tangent: t,
+        point_in_object: vertex,
+        arm: p_v,
+        gap: rho - r,
+        rolling_coordinate: r * (kin.orientation - theta - beta),
+        normal_bias: n.dot(&kin.tip_bias) + w2 * n.dot(&p_v) - td * td / rho,
+        tangent_bias: t.dot(&kin.tip_bias) + w2 * t.dot(&p_v) + nd * td / rho,
+    }
+}
+
+/// How far a contact is from leaving its feature [m]: on edge k, the distance of the tip
+/// centre's projection from the nearer end of the edge; on vertex k, r sin of the angle of the
+/// vertex → tip-centre direction from the nearer of the two adjacent edges' outward normals
+/// (for |vertex → tip| = r). Negative once the contact has passed onto the neighbouring feature
+/// ([`next_feature`]); the switch is geometrically continuous (at zero margin both features
+/// give the same normal, gap and rows).
+pub fn feature_margin(shape: &Polygon, feature: Feature, tip_in_object: &Vector2<f64>) -> f64 {
+    match feature {
+        Feature::Edge(k) => {
+            let s = shape.direction(k).dot(&(tip_in_object - shape.vertex(k)));
+            s.min(shape.length(k) - s)
+        }
+        Feature::Vertex(k) => {
+            let (before, after) = vertex_margins(shape, k, tip_in_object);
+            before.min(after)
+        }
+    }
+}
+
+/// The two margins of vertex k: from the outward normal of the edge before it and of the edge
+/// after it, scaled by |vertex → tip| (positive inside the vertex's region) [m].
+fn vertex_margins(shape: &Polygon, k: usize, tip_in_object: &Vector2<f64>) -> (f64, f64) {
+    let u = tip_in_object - shape.vertex(k);
+    (
+        cross(&shape.normal(shape.previous_edge(k)), &u),
+        cross(&u, &shape.normal(k)),
+    )
+}
+
+/// The feature a contact whose [`feature_margin`] went negative passes onto: from an edge to the
+/// vertex at its nearer end, from a vertex to the adjacent edge whose normal the vertex → tip
+/// direction crossed.
+pub fn next_feature(shape: &Polygon, feature: Feature, tip_in_object: &Vector2<f64>) -> Feature {
+    match feature {
+        Feature::Edge(k) => {
+            let s = shape.direction(k).dot(&(tip_in_object - shape.vertex(k)));
+            if s < 0.5 * shape.length(k) {
+                Feature::Vertex(k)
+            } else {
+                Feature::Vertex(shape.next_vertex(k))
+            }
+        }
+        Feature::Vertex(k) => {
+            let (before, after) = vertex_margins(shape, k, tip_in_object);
+            if before < after {
+                Feature::Edge(shape.previous_edge(k))
+            } else {
+                Feature::Edge(k)
+            }
+        }
+    }
+}
+
+/// Distance from finger `i`'s tip surface to the object's outline: positive apart, negative
+/// overlapping (the distance to the nearest edge or vertex, less r) [m].
 pub fn clearance(model: &Model, i: usize, c: &ContactFrame) -> f64 {
-    let r = model.fingers[i].tip_radius;
-    let half_width = 0.5 * model.object.width;
-    let half_height = 0.5 * model.object.height;
-    // Tip centre in the object frame: the contact point minus r along the inward normal.
-    let x = c.point_in_object.x - r * crate::model::face_of(i).normal_in_object().x;
-    let y = c.point_in_object.y;
-    let dx = x.abs() - half_width;
-    let dy = y.abs() - half_height;
-    let distance = if dx > 0.0 || dy > 0.0 {
-        dx.max(0.0).hypot(dy.max(0.0))
-    } else {
-        dx.max(dy)
-    };
-    distance - r
+    model.object.shape.distance(&c.tip_in_object) - model.fingers[i].tip_radius
 }

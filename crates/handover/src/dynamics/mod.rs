@@ -4,9 +4,11 @@
 pub mod contact;
 pub mod solve;
 
-pub use contact::{contact_frame, ContactFrame, Row};
+pub use contact::{
+    clearance, contact_frame, contact_frame_on, feature_margin, next_feature, ContactFrame, Row,
+};
 pub use solve::{
     constraint_violation, evaluate, evaluate_into, kinematics_stage, kinematics_stage_into,
     kinetic_energy, potential_energy, project, project_position, project_velocity, solve_into,
-    state_kinematics_into, DynamicsError, Evaluation, SLOTS,
+    state_kinematics_into, state_stage, DynamicsError, Evaluation, SLOTS,
 };

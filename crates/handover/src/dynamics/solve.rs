@@ -101,15 +101,48 @@ pub fn kinematics_stage(
     (e.kinematics, e.finger_dynamics, e.contacts)
 }
 
-/// Writes the stage-1 and stage-2 quantities into `e`.
+/// Writes the stage-1 and stage-2 quantities into `e`, every contact frame on the edge facing
+/// its finger ([`crate::model::default_edge`]).
 pub fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e: &mut Evaluation) {
-    stage_into(model, x, v, &[false; FINGERS], e);
+    let features = std::array::from_fn(|i| {
+        Some(crate::model::Feature::Edge(crate::model::default_edge(
+            &model.object,
+            i,
+        )))
+    });
+    stage_into(model, x, v, &[false; FINGERS], &features, e);
 }
 
-/// The stages 1 and 2 of `state` into `e`: a locked finger's kinematics and dynamics are kept
-/// from the last evaluation into `e` when it is still at the same joint angles.
+/// The stage-1 and stage-2 quantities of `state`: each touching contact's frame on its feature,
+/// each separated one's on the feature nearest its tip (a locked finger's on its last feature).
+pub fn state_stage(
+    model: &Model,
+    state: &State,
+) -> (
+    [FingerKinematics; FINGERS],
+    [FingerDynamics; FINGERS],
+    [ContactFrame; FINGERS],
+) {
+    let mut e = Evaluation::zeroed();
+    state_kinematics_into(model, state, &mut e);
+    (e.kinematics, e.finger_dynamics, e.contacts)
+}
+
+/// The stages 1 and 2 of `state` into `e`, as [`state_stage`]: a locked finger's kinematics and
+/// dynamics are kept from the last evaluation into `e` when it is still at the same joint angles.
 pub fn state_kinematics_into(model: &Model, state: &State, e: &mut Evaluation) {
-    stage_into(model, &state.position, &state.velocity, &state.locked, e);
+    // A locked finger cannot strike the object: its frame stays on its last feature.
+    let features = std::array::from_fn(|i| {
+        (state.modes[i].touching() || state.locked[i]).then_some(state.features[i])
+    });
+    stage_into(
+        model,
+        &state.position,
+        &state.velocity,
+        &state.locked,
+        &features,
+        e,
+    );
 }
 
 fn stage_into(
@@ -117,6 +150,7 @@ fn stage_into(
     x: &Coordinates,
     v: &Coordinates,
     locked: &[bool; FINGERS],
+    features: &[Option<crate::model::Feature>; FINGERS],
     e: &mut Evaluation,
 ) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
@@ -132,7 +166,16 @@ fn stage_into(
             e.finger_dynamics[i] = d;
             e.locked_at[i] = (locked[i] && qd == Vector3::zeros()).then_some(q);
         }
-        e.contacts[i] = contact_frame_with(model, i, &e.kinematics[i], &qd, &pose, &twist, sc);
+        e.contacts[i] = contact_frame_with(
+            model,
+            i,
+            features[i],
+            &e.kinematics[i],
+            &qd,
+            &pose,
+            &twist,
+            sc,
+        );
     }
 }
 
@@ -480,7 +523,7 @@ pub fn solve_into(
 /// Largest violation of the active position-level constraints at `state` [m]: |g_i| for
 /// touching contacts and |Φ_A,i − C_i| for rolling ones.
 pub fn constraint_violation(model: &Model, state: &State) -> f64 {
-    let (_, _, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+    let (_, _, contacts) = state_stage(model, state);
     let mut worst: f64 = 0.0;
     for i in 0..FINGERS {
         match state.modes[i] {
@@ -510,7 +553,7 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
     let time = state.time;
     let mut before = None;
     for _ in 0..4 {
-        let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+        let (_, dynm, contacts) = state_stage(model, state);
         let (minv, minv_object) = inverse_masses(model, state, &dynm)
             .ok_or(DynamicsError::SingularConstraintSystem { time })?;
         let mut residual = SVector::<f64, SLOTS>::zeros();
@@ -547,7 +590,7 @@ pub fn project_velocity(
     state: &mut State,
 ) -> Result<([f64; FINGERS], [f64; FINGERS]), DynamicsError> {
     let time = state.time;
-    let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
+    let (_, dynm, contacts) = state_stage(model, state);
     let (minv, minv_object) = inverse_masses(model, state, &dynm)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
     let (rows, cols) = active_rows(model, state, &contacts);

@@ -5,7 +5,7 @@ pub mod finger;
 pub mod object;
 
 pub use finger::{Elbow, Finger, FingerDynamics, FingerKinematics, IkError, Link, JOINTS};
-pub use object::{Face, ObjectParams};
+pub use object::{Face, Feature, ObjectParams, Polygon, PolygonError, MAX_VERTICES};
 
 use serde::{Deserialize, Serialize};
 
@@ -90,6 +90,14 @@ pub fn face_of(finger: usize) -> Face {
     }
 }
 
+/// The edge finger `i` touches unless its placement names one: the edge facing it, whose outward
+/// normal is nearest −x_O for fingers 1 and 3 and +x_O for fingers 2 and 4 (the box's left and
+/// right faces, edges 2 and 0).
+pub fn default_edge(object: &ObjectParams, finger: usize) -> usize {
+    let out = -face_of(finger).normal_in_object();
+    object.shape.edge_facing(out)
+}
+
 /// The hand finger `i` belongs to.
 pub fn hand_of(finger: usize) -> Hand {
     if finger < 2 {
@@ -131,12 +139,7 @@ impl Model {
                 links,
                 tip_radius: radius,
             }),
-            object: ObjectParams {
-                width: 0.02,
-                height: 0.036,
-                mass: 0.08,
-                inertia: 4e-4,
-            },
+            object: ObjectParams::rectangle(0.02, 0.036, 0.08, 4e-4),
             gravity: STANDARD_GRAVITY,
             friction: Friction::Ideal,
         }

@@ -42,6 +42,30 @@ impl From<&super::ContactSpec> for Friction {
     }
 }
 
+/// The object of a scenario: the box, or the polygon of `object.vertices` (width and height
+/// then its extents), with I_o given or that of the uniform polygon.
+fn object_params(o: &super::ObjectSpec) -> ObjectParams {
+    let Some(shape) = o.shape().filter(|_| o.vertices.is_some()) else {
+        let mut p = ObjectParams::rectangle(o.width, o.height, o.mass, o.inertia);
+        if o.uniform_inertia {
+            p.inertia = p.shape.uniform_inertia(o.mass);
+        }
+        return p;
+    };
+    let (width, height) = shape.extent();
+    ObjectParams {
+        width,
+        height,
+        mass: o.mass,
+        inertia: if o.uniform_inertia {
+            shape.uniform_inertia(o.mass)
+        } else {
+            o.inertia
+        },
+        shape,
+    }
+}
+
 impl From<&Scenario> for Model {
     fn from(s: &Scenario) -> Self {
         let f = &s.fingers;
@@ -57,12 +81,7 @@ impl From<&Scenario> for Model {
                 links: f.links,
                 tip_radius: f.tip_radius,
             }),
-            object: ObjectParams {
-                width: s.object.width,
-                height: s.object.height,
-                mass: s.object.mass,
-                inertia: s.object.inertia,
-            },
+            object: object_params(&s.object),
             gravity: crate::model::STANDARD_GRAVITY,
             friction: Friction::from(&s.contact),
         }
@@ -244,13 +263,16 @@ impl Scenario {
             for (k, a) in angles.iter().enumerate() {
                 let q = Vector3::from(*a);
                 let i = Hand::Giver.fingers()[k];
-                crate::placement::check_explicit(&model, i, &q, &pose).map_err(|expected| {
-                    invalid(
-                        format!("giver.joint_angles[{k}]"),
-                        format!("{a:?}"),
-                        expected,
-                    )
-                })?;
+                let edge = crate::placement::placement_edge(&model, i, &self.giver.placements[k]);
+                crate::placement::check_explicit(&model, i, edge, &q, &pose).map_err(
+                    |expected| {
+                        invalid(
+                            format!("giver.joint_angles[{k}]"),
+                            format!("{a:?}"),
+                            expected,
+                        )
+                    },
+                )?;
                 state.set_joint_angles(i, &q);
             }
             crate::placement::engage_rolling_references(&model, &mut state);

@@ -63,6 +63,25 @@ pub struct ObjectSpec {
     pub inertia: f64,
     /// Initial pose [x_o m, y_o m, θ_o rad].
     pub pose: [f64; 3],
+    /// The outline as a convex polygon, `[[x, y], ...]` in the body frame (centre of mass at the
+    /// origin, strictly inside) [m], counter-clockwise (clockwise is reversed); absent: the box
+    /// of `width` × `height`, whose keys are then ignored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vertices: Option<Vec<[f64; 2]>>,
+    /// Whether I_o is that of a uniform object of mass m_o filling the outline (then
+    /// `inertia` is ignored, and the outline's centroid must be the origin); false by default:
+    /// I_o is `inertia`.
+    pub uniform_inertia: bool,
+}
+
+impl ObjectSpec {
+    /// The outline: the polygon of `vertices`, or the box; None when `vertices` is invalid.
+    pub fn shape(&self) -> Option<crate::model::Polygon> {
+        match &self.vertices {
+            Some(v) => crate::model::Polygon::new(v).ok(),
+            None => Some(crate::model::Polygon::rectangle(self.width, self.height)),
+        }
+    }
 }
 
 /// The fingers.
@@ -264,6 +283,8 @@ impl Default for ObjectSpec {
             height: o.height,
             inertia: o.inertia,
             pose: DEFAULT_OBJECT_POSE,
+            vertices: None,
+            uniform_inertia: false,
         }
     }
 }
@@ -409,7 +430,8 @@ pub struct InvalidValue {
 /// A placement as a message shows it.
 pub(crate) fn placement_text(p: &Placement) -> String {
     format!(
-        "{{ contact_height = {}, orientation = {}, elbow = \"{}\" }}",
+        "{{ {}contact_height = {}, orientation = {}, elbow = \"{}\" }}",
+        p.edge.map(|k| format!("edge = {k}, ")).unwrap_or_default(),
         short_number(p.contact_height),
         short_number(p.orientation),
         match p.elbow {

@@ -23,7 +23,7 @@ macro_rules! preset {
 }
 
 /// Every preset, in the order `handover presets` lists them.
-pub const PRESETS: [Preset; 9] = [
+pub const PRESETS: [Preset; 11] = [
     preset!("fig1", "handed_over"),
     preset!("weak-proposed", "giver_kept"),
     preset!("weak-giver-initiated", "dropped"),
@@ -33,6 +33,8 @@ pub const PRESETS: [Preset; 9] = [
     preset!("slow", "handed_over"),
     preset!("hesitant", "handed_over"),
     preset!("noisy", "handed_over"),
+    preset!("wedge", "handed_over"),
+    preset!("hexagon", "handed_over"),
 ];
 
 /// The preset called `name`.

@@ -61,6 +61,7 @@ const RULES: &[Entry] = &[
     Key("object.mass", |s| s.object.mass, Positive),
     Group(width),
     Key("object.height", |s| s.object.height, Positive),
+    Group(vertices),
     Key("object.inertia", |s| s.object.inertia, Positive),
     Group(pose),
     Group(links),
@@ -290,6 +291,95 @@ fn width(s: &Scenario, r: &mut Report) {
     distance(s, r, "object.width", s.object.width, true);
 }
 
+/// The vertices as a message shows them: `[[x, y], ...]` in short numbers.
+fn vertices_text(v: &[[f64; 2]]) -> String {
+    let points: Vec<String> = v
+        .iter()
+        .map(|p| format!("[{}, {}]", short_number(p[0]), short_number(p[1])))
+        .collect();
+    format!("[{}]", points.join(", "))
+}
+
+fn vertices(s: &Scenario, r: &mut Report) {
+    let o = &s.object;
+    let Some(v) = &o.vertices else {
+        return;
+    };
+    for (k, p) in v.iter().enumerate() {
+        for (j, x) in p.iter().enumerate() {
+            distance(s, r, &format!("object.vertices[{k}][{j}]"), *x, false);
+        }
+    }
+    if !v.iter().flatten().all(|x| x.is_finite()) {
+        return;
+    }
+    match crate::model::Polygon::new(v) {
+        Err(e) => r.0.push(InvalidValue {
+            key: "object.vertices".into(),
+            value: vertices_text(v),
+            expected: format!(
+                "the vertices of a convex polygon with the centre of mass (the origin) strictly \
+                 inside: {e}"
+            ),
+        }),
+        Ok(shape) if o.uniform_inertia => {
+            let c = shape.centroid();
+            let size = shape.extent().0.max(shape.extent().1);
+            if c.norm() > 1e-9 * size {
+                r.0.push(InvalidValue {
+                    key: "object.vertices".into(),
+                    value: vertices_text(v),
+                    expected: format!(
+                        "vertices whose centroid is the origin under object.uniform_inertia = \
+                         true (the centre of mass of a uniform object; these put it at [{}, {}] m)",
+                        short_number(c.x),
+                        short_number(c.y)
+                    ),
+                });
+            }
+        }
+        Ok(_) => {}
+    }
+}
+
+/// The placements on a polygon, or on a named edge of the box: each edge must exist and each
+/// contact height lie on its edge.
+fn edge_placements(s: &Scenario, r: &mut Report) {
+    let Some(shape) = s.object.shape() else {
+        return;
+    };
+    let model = crate::model::Model::from(s);
+    let hands = [
+        ("giver", &s.giver.placements, [0, 1]),
+        ("receiver", &s.receiver.placements, [2, 3]),
+    ];
+    for (hand, placements, fingers) in hands {
+        for (k, p) in placements.iter().enumerate() {
+            if let Some(e) = p.edge {
+                if e >= shape.len() {
+                    r.0.push(InvalidValue {
+                        key: format!("{hand}.placements[{k}].edge"),
+                        value: e.to_string(),
+                        expected: format!("an edge of the object, 0 to {}", shape.len() - 1),
+                    });
+                    continue;
+                }
+            }
+            let edge = crate::placement::placement_edge(&model, fingers[k], p);
+            let half = 0.5 * shape.length(edge);
+            r.check(
+                format!("{hand}.placements[{k}].contact_height"),
+                p.contact_height,
+                p.contact_height.abs() <= half,
+                format!(
+                    "a height on edge {edge}, within ±{} m of its midpoint",
+                    short_number(half)
+                ),
+            );
+        }
+    }
+}
+
 fn spacings(s: &Scenario, r: &mut Report) {
     distance(s, r, "fingers.base_spacing", s.fingers.base_spacing, false);
     distance(
@@ -302,6 +392,42 @@ fn spacings(s: &Scenario, r: &mut Report) {
 }
 
 fn placements(s: &Scenario, r: &mut Report) {
+    let on_edges = s.object.vertices.is_some()
+        || s.giver
+            .placements
+            .iter()
+            .chain(&s.receiver.placements)
+            .any(|p| p.edge.is_some());
+    if on_edges {
+        edge_placements(s, r);
+    } else {
+        face_placements(s, r);
+    }
+    let hands = [
+        ("giver", &s.giver.placements, &s.giver.joint_angles),
+        ("receiver", &s.receiver.placements, &s.receiver.joint_angles),
+    ];
+    for (hand, placements, _) in hands {
+        for (k, p) in placements.iter().enumerate() {
+            r.rule(
+                format!("{hand}.placements[{k}].orientation"),
+                p.orientation,
+                Angle,
+            );
+        }
+    }
+    for (hand, _, angles) in hands {
+        for (k, a) in angles.iter().flatten().enumerate() {
+            for (j, v) in a.iter().enumerate() {
+                r.rule(format!("{hand}.joint_angles[{k}][{j}]"), *v, Angle);
+            }
+        }
+    }
+}
+
+/// The placements on the box's faces: contact heights within ±h_o/2 (one message on
+/// `object.height` when it drops several off the faces).
+fn face_placements(s: &Scenario, r: &mut Report) {
     let height = s.object.height;
     let half = 0.5 * height;
     let hands = [
@@ -357,18 +483,6 @@ fn placements(s: &Scenario, r: &mut Report) {
                     p.contact_height,
                     Finite,
                 );
-            }
-            r.rule(
-                format!("{hand}.placements[{k}].orientation"),
-                p.orientation,
-                Angle,
-            );
-        }
-    }
-    for (hand, _, angles) in hands {
-        for (k, a) in angles.iter().flatten().enumerate() {
-            for (j, v) in a.iter().enumerate() {
-                r.rule(format!("{hand}.joint_angles[{k}][{j}]"), *v, Angle);
             }
         }
     }

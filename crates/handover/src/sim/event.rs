@@ -4,7 +4,7 @@
 use crate::contact::ModeReason;
 use crate::control::{ControlOutput, GraspController};
 use crate::dynamics::{DynamicsError, Evaluation};
-use crate::model::{Model, DOF, FINGERS, OBJECT};
+use crate::model::{Feature, Model, DOF, FINGERS, OBJECT};
 use crate::state::{ContactMode, State};
 use crate::strategy::PhaseChange;
 
@@ -24,6 +24,18 @@ pub enum EventKind {
         /// Why.
         reason: ModeReason,
     },
+    /// A touching contact passed from one feature of the object to the next (the end of an edge
+    /// onto its vertex, a vertex onto the adjacent edge), in the same mode.
+    Feature {
+        /// Finger index.
+        finger: usize,
+        /// The feature before.
+        from: Feature,
+        /// The feature after.
+        to: Feature,
+        /// The contact's mode (unchanged).
+        mode: ContactMode,
+    },
     /// An inelastic impact: the normal impulse on a contact [N·s].
     Impact {
         /// Finger index.
@@ -33,8 +45,9 @@ pub enum EventKind {
         /// Tangential impulse [N·s].
         tangential_impulse: f64,
     },
-    /// A separated fingertip overlaps the object away from the face it touches (an end or a
-    /// corner, where contact is not modelled): reported, not resolved.
+    /// A separated fingertip found inside the object's outline (deeper than an impact is
+    /// resolved from): reported, not resolved. Every edge and vertex being a contact, it does
+    /// not happen on the presets.
     Overlap {
         /// Finger index.
         finger: usize,
@@ -51,12 +64,13 @@ pub enum EventKind {
 }
 
 impl EventKind {
-    /// The event's kind as events.csv names it: `phase`, `contact`, `impact`, `overlap`,
-    /// `sleep` or `dropped`.
+    /// The event's kind as events.csv names it: `phase`, `contact`, `feature`, `impact`,
+    /// `overlap`, `sleep` or `dropped`.
     pub fn name(&self) -> &'static str {
         match self {
             EventKind::Phase(_) => "phase",
             EventKind::Contact { .. } => "contact",
+            EventKind::Feature { .. } => "feature",
             EventKind::Impact { .. } => "impact",
             EventKind::Overlap { .. } => "overlap",
             EventKind::Sleep { .. } => "sleep",
@@ -82,6 +96,18 @@ impl EventKind {
                 to.name(),
                 reason.name()
             ),
+            EventKind::Feature {
+                finger,
+                from,
+                to,
+                mode,
+            } => format!(
+                "finger {}: {} -> {} ({})",
+                finger + 1,
+                from.name(),
+                to.name(),
+                mode.name()
+            ),
             EventKind::Impact {
                 finger,
                 normal_impulse,
@@ -93,7 +119,7 @@ impl EventKind {
                 number(*tangential_impulse)
             ),
             EventKind::Overlap { finger } => format!(
-                "finger {}: the tip overlaps the object off its face (an end or a corner: not modelled as a contact)",
+                "finger {}: the tip is inside the object's outline (not resolved as a contact)",
                 finger + 1
             ),
             EventKind::Sleep { finger, change } => {
@@ -296,8 +322,8 @@ pub struct Stats {
     /// Largest |atan(λ_i / f_i)| of each contact at the ends of the accepted steps at which it
     /// touched with f_i > 0 (None: it never did) [rad].
     pub max_force_angle: [Option<f64>; FINGERS],
-    /// Deepest overlap of a separated fingertip with the object away from its face (an end or
-    /// a corner, not modelled as contacts), at the ends of the accepted steps [m].
+    /// Deepest overlap of a separated fingertip with the object (inside its outline, deeper than
+    /// an impact is resolved from), at the ends of the accepted steps [m]: 0 on the presets.
     pub max_unmodelled_overlap: f64,
     /// Instants recorded (handed to the observers as samples).
     pub samples: u64,

@@ -35,6 +35,7 @@ pub(super) fn at_step_end(sim: &mut Simulation, end: &StepEnd) -> Result<bool, S
 pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
     let mut changed = strategy_guards(sim)?;
     for _ in 0..REPAIR_ROUNDS {
+        changed |= features(sim)?;
         match violation(sim)? {
             None => {
                 if driven_resting_contact(sim)? {
@@ -78,12 +79,11 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
 fn driven_resting_contact(sim: &mut Simulation) -> Result<bool, SimError> {
     let law = sim.law();
     let st = sim.data.state;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &st.position, &st.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &st);
     let at_rest = |i: usize| {
         !st.locked[i]
             && st.modes[i] == ContactMode::Separated
             && c[i].gap.abs() <= GAP_TOLERANCE
-            && c[i].point_in_object.y.abs() <= law.half_height
             && c[i].approach_velocity >= -SPEED_TOLERANCE
     };
     if !(0..FINGERS).any(at_rest) {
@@ -141,15 +141,61 @@ fn violation(sim: &mut Simulation) -> Result<Option<(usize, ContactMode, ModeRea
     }))
 }
 
-/// Sets contact `i` to mode `to` and logs it.
+/// Moves each touching contact whose margin on its feature went negative (it passed the end of
+/// its edge, or its vertex → tip direction reached an adjacent edge's normal) onto the next
+/// feature, with its rolling constant taken anew there, and logs it. The switch is geometrically
+/// continuous (the same normal, gap and rows at zero margin): no impulse, only the projection of
+/// the round-off. Returns whether a contact switched.
+fn features(sim: &mut Simulation) -> Result<bool, SimError> {
+    let mut changed = false;
+    // A contact passes at most a vertex and the edge after it at one instant.
+    for _ in 0..2 * FINGERS {
+        let st = sim.data.state;
+        let (_, _, c) = dynamics::state_stage(&sim.model, &st);
+        let shape = &sim.model.object.shape;
+        let passed = (0..FINGERS).find(|&i| {
+            st.modes[i].touching()
+                && dynamics::feature_margin(shape, st.features[i], &c[i].tip_in_object) < 0.0
+        });
+        let Some(i) = passed else {
+            return Ok(changed);
+        };
+        let from = st.features[i];
+        let to = dynamics::next_feature(shape, from, &c[i].tip_in_object);
+        let d = &mut sim.data;
+        d.state.features[i] = to;
+        if st.modes[i] == ContactMode::Rolling {
+            let (_, _, c) = dynamics::state_stage(&sim.model, &d.state);
+            d.state.rolling_reference[i] = c[i].rolling_coordinate;
+        }
+        dynamics::project(&sim.model, &mut d.state)?;
+        publish::log(
+            sim,
+            EventKind::Feature {
+                finger: i,
+                from,
+                to,
+                mode: st.modes[i],
+            },
+        );
+        changed = true;
+    }
+    Ok(changed)
+}
+
+/// Sets contact `i` to mode `to` and logs it; a contact that starts touching takes the feature
+/// nearest its tip.
 fn switch(sim: &mut Simulation, i: usize, to: ContactMode, reason: ModeReason) {
     let d = &mut sim.data;
     let from = d.state.modes[i];
+    if to.touching() && !from.touching() {
+        let (_, _, c) = dynamics::state_stage(&sim.model, &d.state);
+        d.state.features[i] = c[i].feature;
+    }
     d.state.modes[i] = to;
     d.slip_armed[i] = false;
     if to == ContactMode::Rolling {
-        let (_, _, c) =
-            dynamics::kinematics_stage(&sim.model, &d.state.position, &d.state.velocity);
+        let (_, _, c) = dynamics::state_stage(&sim.model, &d.state);
         d.state.rolling_reference[i] = c[i].rolling_coordinate;
     }
     publish::log(
@@ -175,8 +221,9 @@ fn switch(sim: &mut Simulation, i: usize, to: ContactMode, reason: ModeReason) {
 /// impact): the modes are chosen by the search over combinations instead.
 fn impact(sim: &mut Simulation, i: usize) -> Result<(), SimError> {
     let original = sim.data.state;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &original.position, &original.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &original);
     let slip = c[i].slip_velocity;
+    sim.data.state.features[i] = c[i].feature;
     sim.data.state.modes[i] = ContactMode::Rolling;
     sim.data.state.rolling_reference[i] = c[i].rolling_coordinate;
     dynamics::project_position(&sim.model, &mut sim.data.state)?;
@@ -238,7 +285,7 @@ fn impact_with(
         (normal, tangential) = dynamics::project_velocity(&sim.model, &mut state)?;
         sliding = Some(dir);
     }
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &state.position, &state.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &state);
     let holds = (0..FINGERS).all(|j| {
         if released(j) {
             c[j].approach_velocity <= SPEED_TOLERANCE
@@ -304,7 +351,7 @@ fn commit_impact(
 fn search(sim: &mut Simulation) -> Result<(), SimError> {
     let law = sim.law();
     let original = sim.data.state;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &original.position, &original.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &original);
     let free: [bool; FINGERS] =
         std::array::from_fn(|i| law.searchable(original.modes[i], original.locked[i], &c[i]));
     let options = law.modes();
@@ -335,6 +382,9 @@ fn search(sim: &mut Simulation) -> Result<(), SimError> {
             *state = original;
             state.modes = modes;
             for i in 0..FINGERS {
+                if modes[i].touching() && !original.modes[i].touching() {
+                    state.features[i] = c[i].feature;
+                }
                 if modes[i] == ContactMode::Rolling && original.modes[i] != ContactMode::Rolling {
                     state.rolling_reference[i] = c[i].rolling_coordinate;
                 }
@@ -373,7 +423,7 @@ fn consistent(sim: &mut Simulation, law: &ContactLaw) -> Result<bool, SimError> 
 fn report_overlaps(sim: &mut Simulation) {
     let law = sim.law();
     let d = &sim.data;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &d.state.position, &d.state.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &d.state);
     for i in 0..FINGERS {
         let d = &mut sim.data;
         if d.state.locked[i] || d.state.modes[i].touching() {

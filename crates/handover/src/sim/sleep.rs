@@ -76,7 +76,7 @@ fn wake_on_set_points(sim: &mut Simulation) -> bool {
 /// Wakes every sleeping finger whose tip is within the wake clearance of the object.
 fn wake_on_clearance(sim: &mut Simulation) -> bool {
     let d = &sim.data;
-    let (_, _, c) = dynamics::kinematics_stage(&sim.model, &d.state.position, &d.state.velocity);
+    let (_, _, c) = dynamics::state_stage(&sim.model, &d.state);
     let mut woke = false;
     for i in 0..FINGERS {
         if sim.data.sleeping[i] && clearance(&sim.model, i, &c[i]) < WAKE_CLEARANCE {

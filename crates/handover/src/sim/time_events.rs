@@ -104,7 +104,9 @@ fn place_receiver(
         };
         let q = match explicit {
             Some(angles) => {
-                crate::placement::check_explicit(model, i, &angles[k], &pose).map_err(failed)?;
+                let edge = crate::placement::placement_edge(model, i, p);
+                crate::placement::check_explicit(model, i, edge, &angles[k], &pose)
+                    .map_err(failed)?;
                 angles[k]
             }
             None => place_finger(model, i, &pose, p).map_err(|e| failed(e.to_string()))?,
@@ -113,9 +115,14 @@ fn place_receiver(
         state.set_joint_rates(i, &Vector3::zeros());
         state.locked[i] = false;
     }
-    let (_, _, c) = dynamics::kinematics_stage(model, &state.position, &state.velocity);
+    for (k, p) in placements.iter().enumerate() {
+        state.features[fingers[k]] = crate::placement::placement_feature(model, fingers[k], p);
+    }
     for i in fingers {
         state.modes[i] = ContactMode::Rolling;
+    }
+    let (_, _, c) = dynamics::state_stage(model, state);
+    for i in fingers {
         state.rolling_reference[i] = c[i].rolling_coordinate;
     }
     dynamics::project(model, state)?;

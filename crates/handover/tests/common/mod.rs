@@ -89,10 +89,15 @@ pub fn paper_hands(model: &Model) -> [GraspController; 2] {
 /// A giver that only holds, with no grip and no load term: its fingers just compensate their
 /// own weight.
 pub fn holding_giver() -> handover::strategy::Giver {
+    gripping_giver(0.0)
+}
+
+/// A giver that only holds, with grip f_d = `grip` and no load term.
+pub fn gripping_giver(grip: f64) -> handover::strategy::Giver {
     use handover::strategy::{Giver, GiverParams, GiverStrategyKind};
     Giver::new(GiverParams {
         kind: GiverStrategyKind::Hold,
-        grip_force: 0.0,
+        grip_force: grip,
         initial_estimate: 0.0,
         grip_slope: 0.0,
         final_grip: 0.0,
@@ -101,6 +106,25 @@ pub fn holding_giver() -> handover::strategy::Giver {
         release_load: 0.0,
         release_grip: 0.0,
     })
+}
+
+/// Joint rates of `finger` at `q` that move its tip centre at `velocity` without turning the
+/// fingertip (φ̇ = 0).
+pub fn tip_rates(
+    finger: &handover::model::Finger,
+    q: &Vector3<f64>,
+    velocity: nalgebra::Vector2<f64>,
+) -> Vector3<f64> {
+    let jac = finger.tip_jacobian(q);
+    let mut a = nalgebra::Matrix3::zeros();
+    for k in 0..3 {
+        a[(0, k)] = jac[(0, k)];
+        a[(1, k)] = jac[(1, k)];
+        a[(2, k)] = 1.0;
+    }
+    a.try_inverse()
+        .expect("a finger away from its singularities")
+        * Vector3::new(velocity.x, velocity.y, 0.0)
 }
 
 /// The paper's Fig. 1 run, recording nothing.

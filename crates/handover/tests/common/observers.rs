@@ -4,7 +4,7 @@
 
 use handover::analysis::lyapunov;
 use handover::dynamics::{self, ContactFrame};
-use handover::model::FINGERS;
+use handover::model::{Feature, FINGERS};
 use handover::sim::{Event, EventKind, ModeReason, Observer, Sample};
 use handover::state::{ContactMode, Coordinates, State};
 
@@ -83,6 +83,28 @@ impl Recorder {
                 _ => None,
             })
             .collect()
+    }
+
+    /// Feature events (finger, from, to) with their times: a contact passing from an edge onto
+    /// a vertex or from a vertex onto an edge.
+    pub fn feature_events(&self) -> Vec<(f64, usize, Feature, Feature)> {
+        self.events
+            .iter()
+            .filter_map(|e| match e.kind {
+                EventKind::Feature {
+                    finger, from, to, ..
+                } => Some((e.time, finger, from, to)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The first instant a contact reached the end of its face (an edge → vertex event).
+    pub fn first_corner(&self) -> Option<f64> {
+        self.feature_events()
+            .into_iter()
+            .find(|e| matches!((e.2, e.3), (Feature::Edge(_), Feature::Vertex(_))))
+            .map(|e| e.0)
     }
 
     pub fn samples_between(&self, a: f64, b: f64) -> Vec<Rec> {

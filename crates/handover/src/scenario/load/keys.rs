@@ -75,12 +75,27 @@ pub struct Schema {
 
 impl Schema {
     /// The schema of [`Scenario`], from its default serialised, plus the keys absent by default
-    /// (`receiver.load_cap`, `giver.joint_angles`, `receiver.joint_angles`).
+    /// (`receiver.load_cap`, `giver.joint_angles`, `receiver.joint_angles`, `object.vertices`,
+    /// the placements' `edge`).
     pub fn new() -> Result<Schema, toml::ser::Error> {
         let mut defaults = Value::try_from(Scenario::default())?;
         // Keys that are absent by default, with a value of their type.
         let angles = Value::Array(vec![Value::Array(vec![Value::Float(0.0); 3]); 2]);
         if let Value::Table(t) = &mut defaults {
+            let vertex = Value::Array(vec![Value::Float(0.0); 2]);
+            if let Some(Value::Table(o)) = t.get_mut("object") {
+                o.insert("vertices".into(), Value::Array(vec![vertex; 3]));
+            }
+            for hand in ["giver", "receiver"] {
+                let placements = t.get_mut(hand).and_then(|h| h.get_mut("placements"));
+                if let Some(Value::Array(p)) = placements {
+                    for placement in p {
+                        if let Value::Table(p) = placement {
+                            p.insert("edge".into(), Value::Integer(0));
+                        }
+                    }
+                }
+            }
             for (hand, key, value) in [
                 ("receiver", "load_cap", Value::Float(0.0)),
                 ("giver", "joint_angles", angles.clone()),
@@ -245,10 +260,19 @@ pub(super) fn set_key(
                 name: seg.name.clone(),
                 index: None,
             });
-            let default = schema
+            let mut default = schema
                 .get(&normalise(&array_key))
                 .cloned()
                 .unwrap_or(Value::Array(Vec::new()));
+            // The keys the defaults carry only for their type (a placement's `edge`) are not
+            // given by taking the array.
+            if let Value::Array(items) = &mut default {
+                for item in items.iter_mut() {
+                    if let Value::Table(t) = item {
+                        t.retain(|k, _| !super::messages::OPTIONAL_IN_TABLES.contains(&k));
+                    }
+                }
+            }
             let entry = table.entry(seg.name.clone()).or_insert(default);
             let Value::Array(items) = entry else {
                 return Err(format!("`{}` is not an array", display_key(&array_key)));

@@ -136,6 +136,11 @@ pub(super) fn kind_of(default: &Value) -> String {
     }
 }
 
+/// Arrays of any length (their default shows one element's shape).
+const VARIABLE_ARRAYS: [&str; 1] = ["object.vertices"];
+/// Keys that the tables of an array may leave out (a placement's `edge`).
+pub(super) const OPTIONAL_IN_TABLES: [&str; 1] = ["edge"];
+
 /// A type problem found by [`check_shape`]: the key, and the message after its source.
 pub(super) struct ShapeProblem {
     pub(super) key: String,
@@ -162,6 +167,15 @@ pub(super) fn check_shape(
         | (Value::String(_), Value::String(_)) => {}
         (Value::Integer(_), Value::Integer(i)) if *i >= 0 => {}
         (Value::String(_), _) => out.push(problem(string_kind(schema, path))),
+        (Value::Array(d), Value::Array(g)) if VARIABLE_ARRAYS.contains(&path) => {
+            // Any number of elements of the default's first element's shape (the count is
+            // the scenario's validation's).
+            if let Some(first) = d.first() {
+                for (i, g) in g.iter().enumerate() {
+                    check_shape(g, first, &format!("{path}[{i}]"), schema, out);
+                }
+            }
+        }
         (Value::Array(d), Value::Array(g)) => {
             if d.len() != g.len() {
                 out.push(problem(kind_of(default)));
@@ -193,7 +207,7 @@ pub(super) fn check_shape(
             if path.ends_with(']') {
                 let missing: Vec<&str> = d
                     .keys()
-                    .filter(|k| !g.contains_key(*k))
+                    .filter(|k| !g.contains_key(*k) && !OPTIONAL_IN_TABLES.contains(&k.as_str()))
                     .map(String::as_str)
                     .collect();
                 if !missing.is_empty() {
