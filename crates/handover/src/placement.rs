@@ -257,19 +257,27 @@ pub fn check_explicit(
 ) -> Result<(), String> {
     let (p, gap) = read_placement_on(model, i, edge, q, pose);
     let half = 0.5 * model.object.shape.length(edge);
+    // On the box's faces, r from the face's line is l/2 + r from the object's centre line.
+    let line = format!(
+        "r from the line of edge {edge} (on the box's faces, l/2 + r from its centre line)"
+    );
     if gap.is_nan() || gap.abs() > EXPLICIT_TOLERANCE {
         return Err(format!(
-            "joint angles that put finger {}'s tip centre at l/2 + r from the object's centre line \
-             (within {EXPLICIT_TOLERANCE:e} m; these leave it {:.3e} m {})",
+            "joint angles that put finger {}'s tip centre at {line} (within \
+             {EXPLICIT_TOLERANCE:e} m; these leave it {:.3e} m {})",
             i + 1,
             gap.abs(),
-            if gap > 0.0 { "off the face" } else { "inside the face" }
+            if gap > 0.0 {
+                "off the face"
+            } else {
+                "inside the face"
+            }
         ));
     }
     if p.contact_height.is_nan() || p.contact_height.abs() > half {
         return Err(format!(
-            "joint angles that put finger {}'s contact point on its face (|Y| ≤ {} m; these give \
-             Y = {} m)",
+            "joint angles that put finger {}'s contact point on its edge {edge} (|Y| ≤ {} m; \
+             these give Y = {} m)",
             i + 1,
             half,
             p.contact_height

@@ -906,3 +906,40 @@ fn the_equilibrium_check_holds_for_the_wedge_and_the_hexagon() {
         assert!(stages[1].relations.iter().any(|r| r.equation == "(18)"));
     }
 }
+
+#[test]
+fn the_energy_balance_holds_while_sliding_contacts_pass_onto_the_corners() {
+    // The weak receiver's drop (Coulomb μ = 1): the receiver's contacts slide up their faces and
+    // onto the top corners, still sliding, until they let go. From 6 s to the first of those
+    // separations, E − ∫u·q̇ + ∫friction stays constant across both feature switches.
+    let sc = preset("weak-giver-initiated");
+    let mut sim = sc.build().unwrap();
+    let mut rec = Recorder::default();
+    sim.run(&mut rec);
+    let corners: Vec<_> = rec
+        .feature_events()
+        .into_iter()
+        .filter(|e| e.1 >= 2)
+        .collect();
+    assert_eq!(corners.len(), 2, "{corners:?}");
+    let let_go = rec
+        .contact_events()
+        .into_iter()
+        .find(|e| e.0 > corners[1].0 && e.1 >= 2 && e.3 == ContactMode::Separated)
+        .expect("a receiver contact lets go")
+        .0;
+    let w = rec.samples_between(6.0, let_go);
+    let b = |r: &common::observers::Rec| r.energy - r.work + r.friction;
+    let balance = w
+        .iter()
+        .map(|r| (b(r) - b(&w[0])).abs())
+        .fold(0.0, f64::max);
+    let across = rec.samples_between(corners[0].0 - 2e-3, let_go);
+    let friction = across[across.len() - 1].friction - across[0].friction;
+    println!(
+        "corners at {:.6} s and {:.6} s, let go at {let_go:.6} s: balance error {balance:.1e} J, friction loss across the corners {friction:.3e} J",
+        corners[0].0, corners[1].0
+    );
+    assert!(friction > 0.0);
+    assert!(balance <= 1e-9, "balance error {balance:e} J");
+}
