@@ -112,7 +112,7 @@ impl<'a> ContactReading<'a> {
     }
 }
 
-/// The contact law of a model: its friction coefficient and the extent of the faces.
+/// The contact law of a model: its friction coefficient and the extent of the box's faces.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactLaw {
     /// Friction coefficient μ (infinite under ideal friction) [-].
@@ -161,8 +161,9 @@ impl ContactLaw {
             .then(|| self.mu * normal_force - tangential_force.abs())
     }
 
-    /// Off-face guard: h_o/2 − |Y_i| for the contact height Y_i, negative once the contact point
-    /// has left the face [m].
+    /// h_o/2 − |Y_i| for the contact height Y_i on a face of the box, negative once the contact
+    /// point has passed the face's end: there the feature guard's margin on the face
+    /// ([`crate::dynamics::contact::feature_margin`]), which moves the contact onto the corner [m].
     pub fn face_margin(&self, height: f64) -> f64 {
         self.half_height - height.abs()
     }
