@@ -199,12 +199,15 @@ pub fn write_outputs(dir: &Path, files: &[Box<dyn Output>], run: &RunRecord) -> 
     report
 }
 
+/// The reused buffer [`float_field`] formats into (Żmij's shortest round-trip digits).
+pub type FloatBuffer = zmij::Buffer;
+
 /// Formats a float field of a CSV file (`trajectory.csv`, `events.csv`, `results.csv`) into
 /// `buffer`: the shortest text that reads back to the same bits, always with a decimal point
 /// or an exponent (`0.0`, `1.0`, `1.5e-7`), so that every reader types its column as a float;
 /// an empty field where the quantity does not exist (`None`) and never NaN or infinity (those
 /// become an empty field too). The one formatting of floats of every CSV output.
-pub fn float_field(buffer: &mut ryu::Buffer, value: Option<f64>) -> &str {
+pub fn float_field(buffer: &mut FloatBuffer, value: Option<f64>) -> &str {
     match value {
         Some(v) if v.is_finite() => buffer.format_finite(v),
         _ => "",
@@ -213,7 +216,7 @@ pub fn float_field(buffer: &mut ryu::Buffer, value: Option<f64>) -> &str {
 
 /// [`float_field`] as an owned string, for the writers that build a record of strings.
 pub fn float_text(value: Option<f64>) -> String {
-    float_field(&mut ryu::Buffer::new(), value).to_owned()
+    float_field(&mut FloatBuffer::new(), value).to_owned()
 }
 
 #[cfg(test)]
@@ -250,7 +253,7 @@ mod tests {
 
     #[test]
     fn float_fields_read_back_to_the_same_bits_and_never_as_integers() {
-        let mut buffer = ryu::Buffer::new();
+        let mut buffer = FloatBuffer::new();
         let mut finite = 0;
         for v in samples() {
             let text = float_field(&mut buffer, Some(v));

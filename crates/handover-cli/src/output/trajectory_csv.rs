@@ -5,9 +5,10 @@
 //! hand whose estimator is not running, the set points of a hand that is not grasping) is an
 //! empty field; no field is ever NaN.
 
-use super::{float_field, write_file, Output, RunRecord};
+use super::{float_field, write_file, FloatBuffer, Output, RunRecord};
 use crate::record::Row;
 use handover::model::FINGERS;
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::Path;
 
@@ -63,7 +64,7 @@ pub fn trajectory_header() -> Vec<String> {
 /// Appends one row to `line` as a CSV record (no field needs quoting: floats and mode names),
 /// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
 /// or per row.
-fn push_row(line: &mut Vec<u8>, buffer: &mut ryu::Buffer, r: &Row) {
+fn push_row(line: &mut Vec<u8>, buffer: &mut FloatBuffer, r: &Row) {
     let field = |line: &mut Vec<u8>, text: &str| {
         if !line.is_empty() {
             line.push(b',');
@@ -119,6 +120,25 @@ fn push_row(line: &mut Vec<u8>, buffer: &mut ryu::Buffer, r: &Row) {
     line.push(b'\n');
 }
 
+/// Rows formatted by one task (about 170 kB of text).
+const CHUNK_ROWS: usize = 128;
+
+/// Rows formatted before their text is written (about 5 MB of text).
+const WINDOW_ROWS: usize = 32 * CHUNK_ROWS;
+
+/// The CSV records of `rows`, one line each.
+fn format_rows(rows: &[Row]) -> Vec<u8> {
+    let mut buffer = FloatBuffer::new();
+    let mut text = Vec::with_capacity(rows.len() * 1536);
+    let mut line = Vec::with_capacity(2048);
+    for r in rows {
+        line.clear();
+        push_row(&mut line, &mut buffer, r);
+        text.extend_from_slice(&line);
+    }
+    text
+}
+
 impl Output for TrajectoryCsv {
     fn file_name(&self) -> String {
         "trajectory.csv".into()
@@ -131,12 +151,13 @@ impl Output for TrajectoryCsv {
                 csv.write_record(trajectory_header())?;
                 csv.flush()?;
             }
-            let mut buffer = ryu::Buffer::new();
-            let mut line = Vec::with_capacity(2048);
-            for r in run.rows {
-                line.clear();
-                push_row(&mut line, &mut buffer, r);
-                w.write_all(&line)?;
+            // Rows are formatted in parallel, a window at a time (its text kept in memory
+            // only until it is written), and written in order.
+            for window in run.rows.chunks(WINDOW_ROWS) {
+                let texts: Vec<Vec<u8>> = window.par_chunks(CHUNK_ROWS).map(format_rows).collect();
+                for text in &texts {
+                    w.write_all(text)?;
+                }
             }
             Ok(())
         })
