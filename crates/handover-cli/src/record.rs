@@ -1,6 +1,7 @@
 //! The recorder: an [`Observer`] that keeps every recorded instant as a [`Row`] and every event,
 //! and moves the progress bar.
 
+use crate::output::TrajectoryStream;
 use handover::analysis;
 use handover::control::HandMode;
 use handover::model::FINGERS;
@@ -111,6 +112,8 @@ pub struct Recorder {
     pub rows: Vec<Row>,
     /// Every event, in order.
     pub events: Vec<Event>,
+    /// Where the rows are also written as they come, if anywhere.
+    pub trajectory: Option<TrajectoryStream>,
     progress: ProgressBar,
 }
 
@@ -120,14 +123,27 @@ impl Recorder {
         Recorder {
             rows: Vec::new(),
             events: Vec::new(),
+            trajectory: None,
             progress,
+        }
+    }
+
+    /// A recorder that also writes `trajectory.csv` into `stream` as the rows come.
+    pub fn streaming(progress: ProgressBar, stream: TrajectoryStream) -> Self {
+        Recorder {
+            trajectory: Some(stream),
+            ..Recorder::new(progress)
         }
     }
 }
 
 impl Observer for Recorder {
     fn sample(&mut self, sample: &Sample) {
-        self.rows.push(Row::of(sample));
+        let row = Row::of(sample);
+        if let Some(stream) = &mut self.trajectory {
+            stream.push(&row);
+        }
+        self.rows.push(row);
         self.progress
             .set_position((sample.state.time * 1e3).max(0.0) as u64);
     }

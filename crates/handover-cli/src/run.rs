@@ -3,7 +3,7 @@
 use crate::cli::RunArgs;
 use crate::error::CliError;
 use crate::load::load;
-use crate::output::{outputs, write_outputs, RunRecord};
+use crate::output::{outputs_with, write_outputs, RunRecord, TrajectoryCsv};
 use crate::record::Recorder;
 use crate::summary::Summary;
 use anyhow::Context;
@@ -84,7 +84,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     // outputs look complete).
     crate::output::remove_earlier_outputs(&dir)?;
     let progress = progress_bar(scenario.timeline.end);
-    let mut recorder = Recorder::new(progress.clone());
+    // trajectory.csv is formatted and written while the simulation runs.
+    let stream = crate::output::TrajectoryStream::start(&dir);
+    let mut recorder = Recorder::streaming(progress.clone(), stream);
     let clock = Instant::now();
     let report = sim.run(&mut recorder);
     let wall_time = clock.elapsed().as_secs_f64();
@@ -95,7 +97,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         rows: &recorder.rows,
         events: &recorder.events,
     };
-    let files = outputs(!args.no_plots, !args.no_report);
+    let trajectory = match recorder.trajectory.take() {
+        Some(stream) => TrajectoryCsv::streamed(stream),
+        None => TrajectoryCsv::default(),
+    };
+    let files = outputs_with(trajectory, !args.no_plots, !args.no_report);
     let writing = Instant::now();
     let written = write_outputs(&dir, &files, &record);
     let writing = writing.elapsed().as_secs_f64();

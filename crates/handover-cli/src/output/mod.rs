@@ -20,7 +20,7 @@ pub use plot_svg::PlotSvg;
 pub use poses::{PosesPng, PosesSvg};
 pub use report::ReportHtml;
 pub use summary_json::SummaryJson;
-pub use trajectory_csv::{trajectory_header, TrajectoryCsv};
+pub use trajectory_csv::{trajectory_header, TrajectoryCsv, TrajectoryStream};
 
 use crate::record::Row;
 use crate::summary::Summary;
@@ -96,7 +96,12 @@ pub fn write_atomically(
 /// and `report.html` unless `plots` or `report` is false. The summary, [`SummaryJson`], is
 /// written after them by [`write_outputs`], listing any that failed.
 pub fn outputs(plots: bool, report: bool) -> Vec<Box<dyn Output>> {
-    let mut v: Vec<Box<dyn Output>> = vec![Box::new(EventsCsv), Box::new(TrajectoryCsv)];
+    outputs_with(TrajectoryCsv::default(), plots, report)
+}
+
+/// [`outputs`] with the trajectory `trajectory` (one written during the run, say).
+pub fn outputs_with(trajectory: TrajectoryCsv, plots: bool, report: bool) -> Vec<Box<dyn Output>> {
+    let mut v: Vec<Box<dyn Output>> = vec![Box::new(EventsCsv), Box::new(trajectory)];
     if plots {
         for figure in Figure::ALL {
             v.push(Box::new(PlotPng(figure)));

@@ -5,15 +5,20 @@
 //! hand whose estimator is not running, the set points of a hand that is not grasping) is an
 //! empty field; no field is ever NaN.
 
-use super::{float_field, write_file, FloatBuffer, Output, RunRecord};
+use super::{float_field, temporary_path, write_file, FloatBuffer, Output, RunRecord};
 use crate::record::Row;
 use handover::model::FINGERS;
 use rayon::prelude::*;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::{mpsc, Mutex};
+use std::thread::JoinHandle;
 
-/// The trajectory file.
-pub struct TrajectoryCsv;
+/// The trajectory file: written from the recorded rows, or finished from the
+/// [`TrajectoryStream`] that wrote it during the run.
+pub struct TrajectoryCsv {
+    stream: Mutex<Option<TrajectoryStream>>,
+}
 
 /// The header of `trajectory.csv`.
 pub fn trajectory_header() -> Vec<String> {
@@ -65,8 +70,9 @@ pub fn trajectory_header() -> Vec<String> {
 /// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
 /// or per row.
 fn push_row(line: &mut Vec<u8>, buffer: &mut FloatBuffer, r: &Row) {
+    let start = line.len();
     let field = |line: &mut Vec<u8>, text: &str| {
-        if !line.is_empty() {
+        if line.len() > start {
             line.push(b',');
         }
         line.extend_from_slice(text.as_bytes());
@@ -128,15 +134,124 @@ const WINDOW_ROWS: usize = 32 * CHUNK_ROWS;
 
 /// The CSV records of `rows`, one line each.
 fn format_rows(rows: &[Row]) -> Vec<u8> {
-    let mut buffer = FloatBuffer::new();
     let mut text = Vec::with_capacity(rows.len() * 1536);
-    let mut line = Vec::with_capacity(2048);
+    let mut buffer = FloatBuffer::new();
     for r in rows {
-        line.clear();
-        push_row(&mut line, &mut buffer, r);
-        text.extend_from_slice(&line);
+        push_row(&mut text, &mut buffer, r);
     }
     text
+}
+
+/// Writes the header line of `trajectory.csv`.
+fn write_header(w: &mut impl Write) -> anyhow::Result<()> {
+    let mut csv = csv::Writer::from_writer(w);
+    csv.write_record(trajectory_header())?;
+    csv.flush()?;
+    Ok(())
+}
+
+/// Chunks of rows the simulation may run ahead of the thread writing them.
+const STREAM_CHUNKS: usize = 16;
+
+/// `trajectory.csv` written while the run goes on: the recorded rows are handed over a chunk at
+/// a time to a thread of their own, which formats them and writes them to the file's temporary
+/// name in the output directory ([`super::temporary_path`]), so that the formatting overlaps the
+/// simulation. [`TrajectoryCsv::streamed`] finishes it (the last rows, the flush to disk) when
+/// the outputs are written, and renames it like any other output. Memory stays bounded: the
+/// simulation waits when the writer is [`STREAM_CHUNKS`] chunks behind.
+pub struct TrajectoryStream {
+    path: PathBuf,
+    pending: Vec<Row>,
+    sender: Option<mpsc::SyncSender<Vec<Row>>>,
+    writer: Option<JoinHandle<anyhow::Result<()>>>,
+}
+
+impl TrajectoryStream {
+    /// Starts writing the trajectory of a run into `dir` (under its temporary name).
+    pub fn start(dir: &Path) -> Self {
+        let path = temporary_path(dir, "trajectory.csv");
+        let (sender, receiver) = mpsc::sync_channel::<Vec<Row>>(STREAM_CHUNKS);
+        let target = path.clone();
+        let writer = std::thread::spawn(move || {
+            write_file(&target, |w| {
+                write_header(w)?;
+                for rows in receiver {
+                    w.write_all(&format_rows(&rows))?;
+                }
+                Ok(())
+            })
+        });
+        TrajectoryStream {
+            path,
+            pending: Vec::with_capacity(CHUNK_ROWS),
+            sender: Some(sender),
+            writer: Some(writer),
+        }
+    }
+
+    /// Appends a recorded row.
+    pub fn push(&mut self, row: &Row) {
+        self.pending.push(*row);
+        if self.pending.len() >= CHUNK_ROWS {
+            self.send();
+        }
+    }
+
+    fn send(&mut self) {
+        let rows = std::mem::replace(&mut self.pending, Vec::with_capacity(CHUNK_ROWS));
+        // A writer that stopped (on an error) has dropped its receiver: the error is reported
+        // when the stream is finished.
+        if let Some(sender) = &self.sender {
+            if sender.send(rows).is_err() {
+                self.sender = None;
+            }
+        }
+    }
+
+    /// Writes the last rows and waits for the file to be on disk.
+    fn finish(&mut self) -> anyhow::Result<()> {
+        if !self.pending.is_empty() {
+            self.send();
+        }
+        self.sender = None;
+        match self.writer.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(payload)) => std::panic::resume_unwind(payload),
+            None => anyhow::bail!("the trajectory was already written"),
+        }
+    }
+}
+
+impl Drop for TrajectoryStream {
+    /// A stream never finished leaves no temporary file behind.
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            self.sender = None;
+            if let Some(writer) = self.writer.take() {
+                let _ = writer.join();
+            }
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
+impl TrajectoryCsv {
+    /// The trajectory as it was written during the run by `stream` (for the same output
+    /// directory): writing it finishes the stream.
+    pub fn streamed(stream: TrajectoryStream) -> Self {
+        TrajectoryCsv {
+            stream: Mutex::new(Some(stream)),
+        }
+    }
+}
+
+impl Default for TrajectoryCsv {
+    /// The trajectory written from the recorded rows when the outputs are written.
+    fn default() -> Self {
+        TrajectoryCsv {
+            stream: Mutex::new(None),
+        }
+    }
 }
 
 impl Output for TrajectoryCsv {
@@ -145,12 +260,18 @@ impl Output for TrajectoryCsv {
     }
 
     fn write(&self, run: &RunRecord, path: &Path) -> anyhow::Result<()> {
-        write_file(path, |w| {
-            {
-                let mut csv = csv::Writer::from_writer(&mut *w);
-                csv.write_record(trajectory_header())?;
-                csv.flush()?;
+        let stream = self
+            .stream
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .take();
+        if let Some(mut stream) = stream {
+            if stream.path == path {
+                return stream.finish();
             }
+        }
+        write_file(path, |w| {
+            write_header(w)?;
             // Rows are formatted in parallel, a window at a time (its text kept in memory
             // only until it is written), and written in order.
             for window in run.rows.chunks(WINDOW_ROWS) {
@@ -167,6 +288,54 @@ impl Output for TrajectoryCsv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::output::write_atomically;
+    use crate::record::Recorder;
+    use crate::summary::Summary;
+    use handover::scenario::Scenario;
+    use indicatif::ProgressBar;
+
+    /// Streamed during a run (several chunks and a part chunk), the file is byte for byte the
+    /// one written from the recorded rows afterwards; a stream dropped unfinished leaves no
+    /// temporary file.
+    #[test]
+    fn a_streamed_trajectory_is_the_one_written_from_the_rows() {
+        let mut scenario = Scenario::default();
+        scenario.timeline.end = 0.7;
+        let mut sim = scenario.build().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let stream = TrajectoryStream::start(dir.path());
+        let mut recorder = Recorder::streaming(ProgressBar::hidden(), stream);
+        let report = sim.run(&mut recorder);
+        assert!(recorder.rows.len() > 5 * CHUNK_ROWS && recorder.rows.len() % CHUNK_ROWS != 0);
+        let summary = Summary::new(&scenario, &sim, &report, 0.0);
+        let run = RunRecord {
+            summary: &summary,
+            rows: &recorder.rows,
+            events: &recorder.events,
+        };
+        let streamed = TrajectoryCsv::streamed(recorder.trajectory.take().unwrap());
+        let streamed = std::fs::read(write_atomically(dir.path(), &streamed, &run).unwrap());
+        let other = tempfile::tempdir().unwrap();
+        let written = write_atomically(other.path(), &TrajectoryCsv::default(), &run).unwrap();
+        let written = std::fs::read(written).unwrap();
+        assert_eq!(streamed.unwrap(), written);
+        let lines = written.iter().filter(|&&b| b == b'\n').count();
+        assert_eq!(lines, recorder.rows.len() + 1);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["trajectory.csv"]);
+
+        let dropped = tempfile::tempdir().unwrap();
+        {
+            let mut stream = TrajectoryStream::start(dropped.path());
+            for r in &recorder.rows[..2 * CHUNK_ROWS] {
+                stream.push(r);
+            }
+        }
+        assert_eq!(std::fs::read_dir(dropped.path()).unwrap().count(), 0);
+    }
 
     #[test]
     fn header_starts_as_documented_and_has_unique_names() {
