@@ -155,40 +155,91 @@ fn inverse_masses(
     ))
 }
 
-/// Rows and force columns of the active constraints, by slot (2i normal, 2i+1 rolling).
+/// The active constraint slots (2i normal, 2i+1 rolling), compacted in slot order; a slot's
+/// row is its contact's normal or tangent row, and its force column the same row, or for a
+/// sliding contact's normal slot that row plus κ = μ σ_i times the tangent row.
+#[derive(Clone, Copy)]
+struct Active {
+    /// How many slots are active.
+    n: usize,
+    slot: [usize; SLOTS],
+    /// κ of a slot whose force column is not its row.
+    kappa: [Option<f64>; SLOTS],
+}
+
+impl Active {
+    #[inline]
+    fn none() -> Self {
+        Active {
+            n: 0,
+            slot: [0; SLOTS],
+            kappa: [None; SLOTS],
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, slot: usize, kappa: Option<f64>) {
+        self.slot[self.n] = slot;
+        self.kappa[self.n] = kappa;
+        self.n += 1;
+    }
+
+    /// The row of the r-th active slot.
+    #[inline]
+    fn row<'a>(&self, contacts: &'a [ContactFrame; FINGERS], r: usize) -> &'a Row {
+        let k = self.slot[r];
+        if k % 2 == 0 {
+            &contacts[k / 2].normal_row
+        } else {
+            &contacts[k / 2].tangent_row
+        }
+    }
+
+    /// The force column of the r-th active slot.
+    #[inline]
+    fn col(&self, contacts: &[ContactFrame; FINGERS], r: usize) -> Row {
+        match self.kappa[r] {
+            Some(kappa) => {
+                let c = &contacts[self.slot[r] / 2];
+                c.normal_row.plus(&c.tangent_row.scaled(kappa))
+            }
+            None => *self.row(contacts, r),
+        }
+    }
+
+    /// A compacted solution written back by slot (zero on the inactive ones).
+    #[inline]
+    fn by_slot(&self, x: &[f64; SLOTS]) -> SVector<f64, SLOTS> {
+        let mut v = SVector::<f64, SLOTS>::zeros();
+        for r in 0..self.n {
+            v[self.slot[r]] = x[r];
+        }
+        v
+    }
+}
+
+/// The active constraints of the contact modes of `state`.
 #[inline]
-fn active_rows(
-    model: &Model,
-    state: &State,
-    contacts: &[ContactFrame; FINGERS],
-) -> ([Option<Row>; SLOTS], [Option<Row>; SLOTS]) {
-    let mut rows = [None; SLOTS];
-    let mut cols = [None; SLOTS];
+fn active_rows(model: &Model, state: &State) -> Active {
+    let mut a = Active::none();
     for i in 0..FINGERS {
-        let c = &contacts[i];
         match state.modes[i] {
             ContactMode::Rolling => {
-                rows[2 * i] = Some(c.normal_row);
-                cols[2 * i] = Some(c.normal_row);
-                rows[2 * i + 1] = Some(c.tangent_row);
-                cols[2 * i + 1] = Some(c.tangent_row);
+                a.push(2 * i, None);
+                a.push(2 * i + 1, None);
             }
-            ContactMode::Sliding(dir) => {
-                let kappa = model.friction.mu() * dir.sign();
-                rows[2 * i] = Some(c.normal_row);
-                cols[2 * i] = Some(c.normal_row.plus(&c.tangent_row.scaled(kappa)));
-            }
+            ContactMode::Sliding(dir) => a.push(2 * i, Some(model.friction.mu() * dir.sign())),
             ContactMode::Separated => {}
         }
     }
-    (rows, cols)
+    a
 }
 
-/// The Schur complement S_kl = a_k M_s⁻¹ c_lᵀ (identity on inactive slots) and the columns
-/// M_s⁻¹ c_l split into finger and object parts.
+/// The Schur complement S_rc = a_r M_s⁻¹ c_cᵀ over the active slots (compacted: entry [r][c]
+/// for the r-th and c-th active slot) and the columns M_s⁻¹ c_c split into finger and object
+/// parts.
 struct Schur {
     matrix: [[f64; SLOTS]; SLOTS],
-    active: [bool; SLOTS],
     symmetric: bool,
     finger_cols: [Vector3<f64>; SLOTS],
     object_cols: [Vector3<f64>; SLOTS],
@@ -198,109 +249,82 @@ struct Schur {
 fn schur(
     minv: &[Matrix3<f64>; FINGERS],
     minv_object: &Vector3<f64>,
-    rows: &[Option<Row>; SLOTS],
-    cols: &[Option<Row>; SLOTS],
-) -> Schur {
-    let mut finger_cols = [Vector3::zeros(); SLOTS];
-    let mut object_cols = [Vector3::zeros(); SLOTS];
-    let mut active = [false; SLOTS];
-    let mut symmetric = true;
-    for l in 0..SLOTS {
-        if let (Some(c), Some(r)) = (&cols[l], &rows[l]) {
-            finger_cols[l] = minv[l / 2] * c.finger;
-            object_cols[l] = minv_object.component_mul(&c.object);
-            active[l] = true;
-            symmetric &= c == r;
-        }
+    contacts: &[ContactFrame; FINGERS],
+    active: &Active,
+    s: &mut Schur,
+) {
+    let n = active.n;
+    s.symmetric = true;
+    for c in 0..n {
+        let col = active.col(contacts, c);
+        s.finger_cols[c] = minv[active.slot[c] / 2] * col.finger;
+        s.object_cols[c] = minv_object.component_mul(&col.object);
+        s.symmetric &= active.kappa[c].is_none() || col == *active.row(contacts, c);
     }
-    let mut matrix = [[0.0; SLOTS]; SLOTS];
-    for k in 0..SLOTS {
-        let Some(a) = &rows[k] else {
-            matrix[k][k] = 1.0;
-            continue;
-        };
-        let first = if symmetric { k } else { 0 };
-        for l in first..SLOTS {
-            if !active[l] {
-                continue;
+    for r in 0..n {
+        let a = active.row(contacts, r);
+        let finger = active.slot[r] / 2;
+        let first = if s.symmetric { r } else { 0 };
+        for c in first..n {
+            let mut v = a.object.dot(&s.object_cols[c]);
+            if active.slot[c] / 2 == finger {
+                v += a.finger.dot(&s.finger_cols[c]);
             }
-            let mut v = a.object.dot(&object_cols[l]);
-            if k / 2 == l / 2 {
-                v += a.finger.dot(&finger_cols[l]);
-            }
-            matrix[k][l] = v;
-            if symmetric {
-                matrix[l][k] = v;
+            s.matrix[r][c] = v;
+            if s.symmetric {
+                s.matrix[c][r] = v;
             }
         }
-    }
-    Schur {
-        matrix,
-        active,
-        symmetric,
-        finger_cols,
-        object_cols,
     }
 }
 
-/// Solves `S Λ = rhs` (Λ = 0 on the inactive slots, where S is the identity and the right side
-/// is ignored), failing when a pivot vanishes relative to S's largest diagonal entry. A symmetric
-/// S (no sliding contact: every force column is its row, and S = a M_s⁻¹ aᵀ is positive definite
-/// for independent rows) is solved by Cholesky; otherwise by Gaussian elimination with partial
-/// pivoting.
+impl Schur {
+    #[inline]
+    fn new() -> Self {
+        Schur {
+            matrix: [[0.0; SLOTS]; SLOTS],
+            symmetric: true,
+            finger_cols: [Vector3::zeros(); SLOTS],
+            object_cols: [Vector3::zeros(); SLOTS],
+        }
+    }
+}
+
+/// Solves `S Λ = rhs` over the `n` active slots (compacted), failing when a pivot vanishes
+/// relative to S's largest diagonal entry. A symmetric S (no sliding contact: every force column
+/// is its row, and S = a M_s⁻¹ aᵀ is positive definite for independent rows) is solved by
+/// Cholesky; otherwise by Gaussian elimination with partial pivoting.
 #[inline]
 fn solve_schur(
     schur: &Schur,
-    rhs: &SVector<f64, SLOTS>,
+    n: usize,
+    rhs: &[f64; SLOTS],
     time: f64,
-) -> Result<SVector<f64, SLOTS>, DynamicsError> {
-    // The active slots, compacted: the inactive ones are identity rows and columns with a zero
-    // right side, which add exact zeros to every operation of the full solve.
-    let mut slot = [0usize; SLOTS];
-    let mut n = 0;
-    for k in 0..SLOTS {
-        if schur.active[k] {
-            slot[n] = k;
-            n += 1;
-        }
-    }
-    let x = match n {
+) -> Result<[f64; SLOTS], DynamicsError> {
+    match n {
         0 => Some([0.0; SLOTS]),
-        1 => solve_active::<1>(schur, &slot, rhs),
-        2 => solve_active::<2>(schur, &slot, rhs),
-        3 => solve_active::<3>(schur, &slot, rhs),
-        4 => solve_active::<4>(schur, &slot, rhs),
-        5 => solve_active::<5>(schur, &slot, rhs),
-        6 => solve_active::<6>(schur, &slot, rhs),
-        7 => solve_active::<7>(schur, &slot, rhs),
-        _ => solve_active::<SLOTS>(schur, &slot, rhs),
+        1 => solve_active::<1>(schur, rhs),
+        2 => solve_active::<2>(schur, rhs),
+        3 => solve_active::<3>(schur, rhs),
+        4 => solve_active::<4>(schur, rhs),
+        5 => solve_active::<5>(schur, rhs),
+        6 => solve_active::<6>(schur, rhs),
+        7 => solve_active::<7>(schur, rhs),
+        _ => solve_active::<SLOTS>(schur, rhs),
     }
-    .ok_or(DynamicsError::SingularConstraintSystem { time })?;
-    let mut sol = SVector::<f64, SLOTS>::zeros();
-    for r in 0..n {
-        sol[slot[r]] = x[r];
-    }
-    Ok(sol)
+    .ok_or(DynamicsError::SingularConstraintSystem { time })
 }
 
-/// The solve of [`solve_schur`] over its `M` active slots `slot[..M]` (their Λ, by position),
-/// or None when a pivot vanishes or Λ is not finite.
+/// The solve of [`solve_schur`] over `M` active slots (their Λ, by position), or None when a
+/// pivot vanishes or Λ is not finite.
 #[inline]
-fn solve_active<const M: usize>(
-    schur: &Schur,
-    slot: &[usize; SLOTS],
-    rhs: &SVector<f64, SLOTS>,
-) -> Option<[f64; SLOTS]> {
+fn solve_active<const M: usize>(schur: &Schur, rhs: &[f64; SLOTS]) -> Option<[f64; SLOTS]> {
     let mut a = [[0.0f64; M]; M];
     let mut b = [0.0f64; M];
     let mut scale = 0.0f64;
-    // Every slot active: the slots in order (known at compile time).
-    let at = |r: usize| if M == SLOTS { r } else { slot[r] };
     for r in 0..M {
-        for c in 0..M {
-            a[r][c] = schur.matrix[at(r)][at(c)];
-        }
-        b[r] = rhs[at(r)];
+        a[r].copy_from_slice(&schur.matrix[r][..M]);
+        b[r] = rhs[r];
         scale = scale.max(a[r][r].abs());
     }
     let tiny = 1e-13 * scale;
@@ -373,26 +397,22 @@ fn solve_active<const M: usize>(
     x[..M].iter().all(|v| v.is_finite()).then_some(x)
 }
 
-/// Applies Δẋ = −M_s⁻¹ Σ_l c_l Λ_l to `target` (finger parts for unlocked fingers only).
-fn apply_columns(
-    target: &mut Coordinates,
-    schur: &Schur,
-    lambda: &SVector<f64, SLOTS>,
-    scale: f64,
-) {
-    for l in 0..SLOTS {
-        let m = lambda[l] * scale;
+/// Applies Δẋ = −M_s⁻¹ Σ_c c_c Λ_c over the active slots to `target` (finger parts for unlocked
+/// fingers only).
+#[inline]
+fn apply_columns(target: &mut Coordinates, schur: &Schur, active: &Active, lambda: &[f64; SLOTS]) {
+    for c in 0..active.n {
+        let m = lambda[c];
         if m == 0.0 {
             continue;
         }
-        let i = l / 2;
+        let i = active.slot[c] / 2;
         for r in 0..3 {
-            target[3 * i + r] -= schur.finger_cols[l][r] * m;
-            target[OBJECT + r] -= schur.object_cols[l][r] * m;
+            target[3 * i + r] -= schur.finger_cols[c][r] * m;
+            target[OBJECT + r] -= schur.object_cols[c][r] * m;
         }
     }
 }
-
 /// One evaluation of the constrained dynamics at `state` under joint torques `torques`.
 pub fn evaluate(
     model: &Model,
@@ -440,12 +460,14 @@ pub fn solve_into(
     z[OBJECT + 1] = -model.gravity;
 
     let contacts = &e.contacts;
-    let (rows, cols) = active_rows(model, state, contacts);
-    let schur = schur(&minv, &minv_object, &rows, &cols);
-    let mut rhs = SVector::<f64, SLOTS>::zeros();
+    let active = active_rows(model, state);
+    let mut schur_matrix = Schur::new();
+    schur(&minv, &minv_object, contacts, &active, &mut schur_matrix);
+    let schur = schur_matrix;
+    let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
-    for k in 0..SLOTS {
-        let Some(a) = &rows[k] else { continue };
+    for r in 0..active.n {
+        let k = active.slot[r];
         let i = k / 2;
         let zi = z.fixed_rows::<3>(3 * i).into_owned();
         let bias = if k % 2 == 0 {
@@ -453,11 +475,12 @@ pub fn solve_into(
         } else {
             contacts[i].tangent_bias
         };
-        rhs[k] = a.dot(&zi, &zo) + bias;
+        rhs[r] = active.row(contacts, r).dot(&zi, &zo) + bias;
     }
-    let lambda = solve_schur(&schur, &rhs, time)?;
+    let x = solve_schur(&schur, active.n, &rhs, time)?;
     e.acceleration = z;
-    apply_columns(&mut e.acceleration, &schur, &lambda, 1.0);
+    apply_columns(&mut e.acceleration, &schur, &active, &x);
+    let lambda = active.by_slot(&x);
 
     e.friction_power = 0.0;
     for i in 0..FINGERS {
@@ -513,26 +536,27 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
         let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
         let (minv, minv_object) = inverse_masses(model, state, &dynm)
             .ok_or(DynamicsError::SingularConstraintSystem { time })?;
-        let mut residual = SVector::<f64, SLOTS>::zeros();
-        let mut rows = [None; SLOTS];
+        let mut residual = [0.0; SLOTS];
+        let mut active = Active::none();
         for i in 0..FINGERS {
             if state.modes[i].touching() {
-                rows[2 * i] = Some(contacts[i].normal_row);
-                residual[2 * i] = -contacts[i].gap;
+                residual[active.n] = -contacts[i].gap;
+                active.push(2 * i, None);
             }
             if state.modes[i] == ContactMode::Rolling {
-                rows[2 * i + 1] = Some(contacts[i].tangent_row);
-                residual[2 * i + 1] = contacts[i].rolling_coordinate - state.rolling_reference[i];
+                residual[active.n] = contacts[i].rolling_coordinate - state.rolling_reference[i];
+                active.push(2 * i + 1, None);
             }
         }
-        let worst = residual.amax();
+        let worst = residual.iter().fold(0.0f64, |w, r| w.max(r.abs()));
         before.get_or_insert(worst);
         if worst < 1e-15 {
             break;
         }
-        let s = schur(&minv, &minv_object, &rows, &rows);
-        let lambda = solve_schur(&s, &residual, time)?;
-        apply_columns(&mut state.position, &s, &lambda, 1.0);
+        let mut s = Schur::new();
+        schur(&minv, &minv_object, &contacts, &active, &mut s);
+        let x = solve_schur(&s, active.n, &residual, time)?;
+        apply_columns(&mut state.position, &s, &active, &x);
     }
     Ok(before.unwrap_or(0.0))
 }
@@ -550,15 +574,21 @@ pub fn project_velocity(
     let (_, dynm, contacts) = kinematics_stage(model, &state.position, &state.velocity);
     let (minv, minv_object) = inverse_masses(model, state, &dynm)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
-    let (rows, cols) = active_rows(model, state, &contacts);
-    let mut rhs = SVector::<f64, SLOTS>::zeros();
-    for i in 0..FINGERS {
-        rhs[2 * i] = contacts[i].approach_velocity;
-        rhs[2 * i + 1] = contacts[i].slip_velocity;
+    let active = active_rows(model, state);
+    let mut rhs = [0.0; SLOTS];
+    for r in 0..active.n {
+        let k = active.slot[r];
+        rhs[r] = if k % 2 == 0 {
+            contacts[k / 2].approach_velocity
+        } else {
+            contacts[k / 2].slip_velocity
+        };
     }
-    let s = schur(&minv, &minv_object, &rows, &cols);
-    let impulse = solve_schur(&s, &rhs, time)?;
-    apply_columns(&mut state.velocity, &s, &impulse, 1.0);
+    let mut s = Schur::new();
+    schur(&minv, &minv_object, &contacts, &active, &mut s);
+    let x = solve_schur(&s, active.n, &rhs, time)?;
+    apply_columns(&mut state.velocity, &s, &active, &x);
+    let impulse = active.by_slot(&x);
     let mut normal = [0.0; FINGERS];
     let mut tangential = [0.0; FINGERS];
     for i in 0..FINGERS {
