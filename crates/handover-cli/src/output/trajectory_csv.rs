@@ -70,15 +70,13 @@ pub fn trajectory_header() -> Vec<String> {
 /// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
 /// or per row.
 fn push_row(line: &mut Vec<u8>, buffer: &mut FloatBuffer, r: &Row) {
-    let start = line.len();
-    let field = |line: &mut Vec<u8>, text: &str| {
-        if line.len() > start {
-            line.push(b',');
-        }
-        line.extend_from_slice(text.as_bytes());
+    line.reserve(ROW_BYTES);
+    // The first field (the time) without a comma, every other one after one.
+    line.extend_from_slice(float_field(buffer, Some(r.time)).as_bytes());
+    let mut float = |line: &mut Vec<u8>, v: Option<f64>| {
+        line.push(b',');
+        line.extend_from_slice(float_field(buffer, v).as_bytes());
     };
-    let mut float = |line: &mut Vec<u8>, v: Option<f64>| field(line, float_field(buffer, v));
-    float(line, Some(r.time));
     for &v in r.object.iter().chain(&r.object_velocity) {
         float(line, Some(v));
     }
@@ -125,6 +123,10 @@ fn push_row(line: &mut Vec<u8>, buffer: &mut FloatBuffer, r: &Row) {
     }
     line.push(b'\n');
 }
+
+/// Room reserved for a row: its 81 fields (floats of at most 24 bytes, mode names shorter),
+/// each with its comma, and the line end.
+const ROW_BYTES: usize = 81 * 25 + 1;
 
 /// Rows formatted by one task (about 170 kB of text).
 const CHUNK_ROWS: usize = 128;
