@@ -114,6 +114,9 @@ pub struct Recorder {
     pub events: Vec<Event>,
     /// Where the rows are also written as they come, if anywhere.
     pub trajectory: Option<TrajectoryStream>,
+    /// Whether the rows are kept in `rows` (a streaming recorder for outputs that need no
+    /// more than the trajectory keeps none).
+    keep_rows: bool,
     progress: ProgressBar,
 }
 
@@ -124,14 +127,17 @@ impl Recorder {
             rows: Vec::new(),
             events: Vec::new(),
             trajectory: None,
+            keep_rows: true,
             progress,
         }
     }
 
-    /// A recorder that also writes `trajectory.csv` into `stream` as the rows come.
-    pub fn streaming(progress: ProgressBar, stream: TrajectoryStream) -> Self {
+    /// A recorder that writes `trajectory.csv` into `stream` as the rows come, and keeps them in
+    /// `rows` too if `keep_rows` (for the plots and the report).
+    pub fn streaming(progress: ProgressBar, stream: TrajectoryStream, keep_rows: bool) -> Self {
         Recorder {
             trajectory: Some(stream),
+            keep_rows,
             ..Recorder::new(progress)
         }
     }
@@ -143,7 +149,9 @@ impl Observer for Recorder {
         if let Some(stream) = &mut self.trajectory {
             stream.push(&row);
         }
-        self.rows.push(row);
+        if self.keep_rows {
+            self.rows.push(row);
+        }
         self.progress
             .set_position((sample.state.time * 1e3).max(0.0) as u64);
     }

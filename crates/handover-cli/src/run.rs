@@ -84,9 +84,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     // outputs look complete).
     crate::output::remove_earlier_outputs(&dir)?;
     let progress = progress_bar(scenario.timeline.end);
-    // trajectory.csv is formatted and written while the simulation runs.
+    // trajectory.csv is formatted and written while the simulation runs; the rows are kept for
+    // the plots and the report only.
     let stream = crate::output::TrajectoryStream::start(&dir);
-    let mut recorder = Recorder::streaming(progress.clone(), stream);
+    let mut recorder = Recorder::streaming(progress.clone(), stream, !args.no_plots);
     let clock = Instant::now();
     let report = sim.run(&mut recorder);
     let wall_time = clock.elapsed().as_secs_f64();

@@ -268,9 +268,11 @@ impl Output for TrajectoryCsv {
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .take();
         if let Some(mut stream) = stream {
-            if stream.path == path {
-                return stream.finish();
+            stream.finish()?;
+            if stream.path != path {
+                std::fs::rename(&stream.path, path)?;
             }
+            return Ok(());
         }
         write_file(path, |w| {
             write_header(w)?;
@@ -306,7 +308,7 @@ mod tests {
         let mut sim = scenario.build().unwrap();
         let dir = tempfile::tempdir().unwrap();
         let stream = TrajectoryStream::start(dir.path());
-        let mut recorder = Recorder::streaming(ProgressBar::hidden(), stream);
+        let mut recorder = Recorder::streaming(ProgressBar::hidden(), stream, true);
         let report = sim.run(&mut recorder);
         assert!(recorder.rows.len() > 5 * CHUNK_ROWS && recorder.rows.len() % CHUNK_ROWS != 0);
         let summary = Summary::new(&scenario, &sim, &report, 0.0);
