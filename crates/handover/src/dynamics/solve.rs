@@ -195,18 +195,6 @@ impl Active {
         }
     }
 
-    /// The force column of the r-th active slot.
-    #[inline]
-    fn col(&self, contacts: &[ContactFrame; FINGERS], r: usize) -> Row {
-        match self.kappa[r] {
-            Some(kappa) => {
-                let c = &contacts[self.slot[r] / 2];
-                c.normal_row.plus(&c.tangent_row.scaled(kappa))
-            }
-            None => *self.row(contacts, r),
-        }
-    }
-
     /// A compacted solution written back by slot (zero on the inactive ones).
     #[inline]
     fn by_slot(&self, x: &[f64; SLOTS]) -> SVector<f64, SLOTS> {
@@ -253,21 +241,55 @@ fn schur(
     active: &Active,
     s: &mut Schur,
 ) {
-    let n = active.n;
-    s.symmetric = true;
-    for c in 0..n {
-        let col = active.col(contacts, c);
-        s.finger_cols[c] = minv[active.slot[c] / 2] * col.finger;
-        s.object_cols[c] = minv_object.component_mul(&col.object);
-        s.symmetric &= active.kappa[c].is_none() || col == *active.row(contacts, c);
+    // The active count known at compile time, so that every loop below has a fixed length.
+    match active.n {
+        0 => s.symmetric = true,
+        1 => schur_of::<1>(minv, minv_object, contacts, active, s),
+        2 => schur_of::<2>(minv, minv_object, contacts, active, s),
+        3 => schur_of::<3>(minv, minv_object, contacts, active, s),
+        4 => schur_of::<4>(minv, minv_object, contacts, active, s),
+        5 => schur_of::<5>(minv, minv_object, contacts, active, s),
+        6 => schur_of::<6>(minv, minv_object, contacts, active, s),
+        7 => schur_of::<7>(minv, minv_object, contacts, active, s),
+        _ => schur_of::<SLOTS>(minv, minv_object, contacts, active, s),
     }
-    for r in 0..n {
-        let a = active.row(contacts, r);
-        let finger = active.slot[r] / 2;
+}
+
+/// [`schur`] over `M` active slots.
+#[inline]
+fn schur_of<const M: usize>(
+    minv: &[Matrix3<f64>; FINGERS],
+    minv_object: &Vector3<f64>,
+    contacts: &[ContactFrame; FINGERS],
+    active: &Active,
+    s: &mut Schur,
+) {
+    s.symmetric = true;
+    // Every slot active: the slots in order (known at compile time).
+    let slot = |r: usize| if M == SLOTS { r } else { active.slot[r] };
+    let mut rows = [Row::default(); M];
+    for c in 0..M {
+        let contact = &contacts[slot(c) / 2];
+        rows[c] = if slot(c) % 2 == 0 {
+            contact.normal_row
+        } else {
+            contact.tangent_row
+        };
+        let col = match active.kappa[c] {
+            Some(kappa) => contact.normal_row.plus(&contact.tangent_row.scaled(kappa)),
+            None => rows[c],
+        };
+        s.finger_cols[c] = minv[slot(c) / 2] * col.finger;
+        s.object_cols[c] = minv_object.component_mul(&col.object);
+        s.symmetric &= active.kappa[c].is_none() || col == rows[c];
+    }
+    for r in 0..M {
+        let a = &rows[r];
+        let finger = slot(r) / 2;
         let first = if s.symmetric { r } else { 0 };
-        for c in first..n {
+        for c in first..M {
             let mut v = a.object.dot(&s.object_cols[c]);
-            if active.slot[c] / 2 == finger {
+            if slot(c) / 2 == finger {
                 v += a.finger.dot(&s.finger_cols[c]);
             }
             s.matrix[r][c] = v;
@@ -461,9 +483,8 @@ pub fn solve_into(
 
     let contacts = &e.contacts;
     let active = active_rows(model, state);
-    let mut schur_matrix = Schur::new();
-    schur(&minv, &minv_object, contacts, &active, &mut schur_matrix);
-    let schur = schur_matrix;
+    let mut s = Schur::new();
+    schur(&minv, &minv_object, contacts, &active, &mut s);
     let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for r in 0..active.n {
@@ -477,9 +498,9 @@ pub fn solve_into(
         };
         rhs[r] = active.row(contacts, r).dot(&zi, &zo) + bias;
     }
-    let x = solve_schur(&schur, active.n, &rhs, time)?;
+    let x = solve_schur(&s, active.n, &rhs, time)?;
     e.acceleration = z;
-    apply_columns(&mut e.acceleration, &schur, &active, &x);
+    apply_columns(&mut e.acceleration, &s, &active, &x);
     let lambda = active.by_slot(&x);
 
     e.friction_power = 0.0;
