@@ -1,6 +1,7 @@
 //! The recorder: an [`Observer`] that keeps every recorded instant as a [`Row`] and every event,
 //! and moves the progress bar.
 
+use crate::output::TrajectoryStream;
 use handover::analysis;
 use handover::control::HandMode;
 use handover::model::FINGERS;
@@ -111,6 +112,11 @@ pub struct Recorder {
     pub rows: Vec<Row>,
     /// Every event, in order.
     pub events: Vec<Event>,
+    /// Where the rows are also written as they come, if anywhere.
+    pub trajectory: Option<TrajectoryStream>,
+    /// Whether the rows are kept in `rows` (a streaming recorder for outputs that need no
+    /// more than the trajectory keeps none).
+    keep_rows: bool,
     progress: ProgressBar,
 }
 
@@ -120,14 +126,32 @@ impl Recorder {
         Recorder {
             rows: Vec::new(),
             events: Vec::new(),
+            trajectory: None,
+            keep_rows: true,
             progress,
+        }
+    }
+
+    /// A recorder that writes `trajectory.csv` into `stream` as the rows come, and keeps them in
+    /// `rows` too if `keep_rows` (for the plots and the report).
+    pub fn streaming(progress: ProgressBar, stream: TrajectoryStream, keep_rows: bool) -> Self {
+        Recorder {
+            trajectory: Some(stream),
+            keep_rows,
+            ..Recorder::new(progress)
         }
     }
 }
 
 impl Observer for Recorder {
     fn sample(&mut self, sample: &Sample) {
-        self.rows.push(Row::of(sample));
+        let row = Row::of(sample);
+        if let Some(stream) = &mut self.trajectory {
+            stream.push(&row);
+        }
+        if self.keep_rows {
+            self.rows.push(row);
+        }
         self.progress
             .set_position((sample.state.time * 1e3).max(0.0) as u64);
     }
