@@ -74,6 +74,9 @@ preset_tests! {
     preset_slow => "slow",
     preset_hesitant => "hesitant",
     preset_noisy => "noisy",
+    preset_recorded_linear => "recorded-linear",
+    preset_recorded_hesitant => "recorded-hesitant",
+    preset_recorded_partial => "recorded-partial",
 }
 
 #[test]

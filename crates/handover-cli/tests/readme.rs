@@ -42,6 +42,11 @@ fn readme_key_table_states_the_defaults() {
             assert!(Scenario::default().receiver.load_cap.is_none());
             continue;
         }
+        if key == "receiver.recording" {
+            assert_eq!(stated, "absent");
+            assert!(Scenario::default().receiver.recording.is_none());
+            continue;
+        }
         let actual = lookup(&defaults, key).unwrap_or_else(|| panic!("README key {key} unknown"));
         let Some(literal) = stated.strip_prefix('`').and_then(|s| s.strip_suffix('`')) else {
             continue; // described in words

@@ -84,6 +84,7 @@ fn fig1_receiver_initiated_hand_over_to_a_robotic_receiver() {
     let cue = sim
         .data
         .receiver
+        .as_ref()
         .and_then(|r| r.strategy.cue_time)
         .expect("the receiver senses the release");
     let settle = report.last_motion.expect("it moves");

@@ -168,7 +168,7 @@ impl RunMetrics {
         RunMetrics {
             outcome: outcome(sim, report),
             giver_release_time: d.giver.release_time,
-            receiver_cue_time: d.receiver.and_then(|r| r.strategy.cue_time),
+            receiver_cue_time: d.receiver.as_ref().and_then(|r| r.strategy.cue_time),
             receiver_contact_time: first_event(&report.events, |k| {
                 matches!(
                     k,
@@ -193,7 +193,7 @@ impl RunMetrics {
                 Some(_) => None,
             },
             giver_mass_estimate: estimate(Hand::Giver),
-            receiver_mass_estimate: d.receiver.and(estimate(Hand::Receiver)),
+            receiver_mass_estimate: d.receiver.as_ref().and(estimate(Hand::Receiver)),
             object_pose: [p.x, p.y, d.state.object_angle()],
             max_force_angle: report.stats.max_force_angle,
             max_constraint_violation: report.stats.max_constraint_violation,

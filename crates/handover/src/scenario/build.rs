@@ -6,10 +6,12 @@ use crate::control::{GraspController, GraspGains, OpeningGains};
 use crate::model::{Finger, Friction, Hand, Model, ObjectParams, FINGERS};
 use crate::placement::{placed_state, table_ii_joints, Placement};
 use crate::sim::{Options, ReceiverSetup, SimError, Simulation};
+use crate::strategy::RecordingTime;
 use crate::strategy::{
     Giver, GiverParams, GiverStrategyKind, Receiver, ReceiverBehaviour, ReceiverParams,
 };
 use nalgebra::{Vector2, Vector3};
+use std::sync::Arc;
 
 /// The scenario has no receiver (`receiver.behaviour = "none"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -29,6 +31,7 @@ impl TryFrom<BehaviourSpec> for ReceiverBehaviour {
             BehaviourSpec::Slow => ReceiverBehaviour::Slow,
             BehaviourSpec::Hesitant => ReceiverBehaviour::Hesitant,
             BehaviourSpec::Noisy => ReceiverBehaviour::Noisy,
+            BehaviourSpec::Recorded => ReceiverBehaviour::Recorded,
         })
     }
 }
@@ -142,6 +145,15 @@ impl TryFrom<&Scenario> for ReceiverParams {
             noise: r.noise,
             noise_interval: r.noise_interval,
             seed: r.seed,
+            recording: match (behaviour, &r.recording_data, r.recording_time) {
+                (ReceiverBehaviour::Recorded, Some(data), RecordingTime::FromContact) => {
+                    Some(Arc::new(data.shifted(s.timeline.receiver_contact)))
+                }
+                (ReceiverBehaviour::Recorded, Some(data), RecordingTime::Absolute) => {
+                    Some(Arc::clone(data))
+                }
+                _ => None,
+            },
         })
     }
 }
@@ -278,6 +290,15 @@ impl Scenario {
             }
         }
         let r = &self.receiver;
+        if r.behaviour == BehaviourSpec::Recorded && r.recording_data.is_none() {
+            return Err(invalid(
+                "receiver.recording".into(),
+                format!("{:?}", r.recording.as_deref().unwrap_or("")),
+                "a recording read by the tool (the library reads no files: give it with \
+                 Loaded::attach_recording)"
+                    .into(),
+            ));
+        }
         let receiver = ReceiverParams::try_from(self)
             .ok()
             .map(|params| ReceiverSetup {

@@ -20,8 +20,9 @@ use crate::control::OpeningGains;
 use crate::model::{Link, Model};
 use crate::placement::{Placement, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS};
 use crate::sim::Options;
-use crate::strategy::GiverStrategyKind;
+use crate::strategy::{GiverStrategyKind, Recording, RecordingTime};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -146,7 +147,8 @@ pub struct GiverSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReceiverSpec {
-    /// `robot`, `estimating`, `weak`, `delayed`, `slow`, `hesitant`, `noisy`, or `none`.
+    /// `robot`, `estimating`, `weak`, `delayed`, `slow`, `hesitant`, `noisy`, `recorded`, or
+    /// `none`.
     pub behaviour: BehaviourSpec,
     /// Initial grip f_init [N].
     pub initial_grip: f64,
@@ -183,6 +185,16 @@ pub struct ReceiverSpec {
     /// Explicit joint angles of fingers 3 and 4 at t_0 [rad], used instead of the placements
     /// and checked against the faces at t_0 (absent: placed by inverse kinematics).
     pub joint_angles: Option<[[f64; 3]; 2]>,
+    /// The `recorded` receiver's CSV file of `t [s]`, `load [kg]`, `grip_force [N]`, relative
+    /// to the scenario file (a preset's names one shipped with it).
+    pub recording: Option<String>,
+    /// Where the recording's times count from: `from_contact` (t = 0 at
+    /// `timeline.receiver_contact`) or `absolute` (simulation time).
+    pub recording_time: RecordingTime,
+    /// The recording itself, read from `recording` by the loader's caller (the library does
+    /// no I/O; see [`load::Loaded::attach_recording`]).
+    #[serde(skip)]
+    pub recording_data: Option<Arc<Recording>>,
 }
 
 /// A receiver behaviour, or none (the giver alone).
@@ -205,6 +217,8 @@ pub enum BehaviourSpec {
     Hesitant,
     /// Noisy ramp.
     Noisy,
+    /// A recorded load and grip profile (`receiver.recording`).
+    Recorded,
 }
 
 /// Timeline.
@@ -339,6 +353,9 @@ impl Default for ReceiverSpec {
             seed: 1,
             placements: [TABLE_II_PLACEMENTS[2], TABLE_II_PLACEMENTS[3]],
             joint_angles: None,
+            recording: None,
+            recording_time: RecordingTime::FromContact,
+            recording_data: None,
         }
     }
 }

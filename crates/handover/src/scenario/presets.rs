@@ -22,8 +22,17 @@ macro_rules! preset {
     };
 }
 
+macro_rules! recording {
+    ($name:literal) => {
+        (
+            concat!("recordings/", $name, ".csv"),
+            include_str!(concat!("../../../../scenarios/recordings/", $name, ".csv")),
+        )
+    };
+}
+
 /// Every preset, in the order `handover presets` lists them.
-pub const PRESETS: [Preset; 9] = [
+pub const PRESETS: [Preset; 12] = [
     preset!("fig1", "handed_over"),
     preset!("weak-proposed", "giver_kept"),
     preset!("weak-giver-initiated", "dropped"),
@@ -33,7 +42,24 @@ pub const PRESETS: [Preset; 9] = [
     preset!("slow", "handed_over"),
     preset!("hesitant", "handed_over"),
     preset!("noisy", "handed_over"),
+    preset!("recorded-linear", "handed_over"),
+    preset!("recorded-hesitant", "handed_over"),
+    preset!("recorded-partial", "giver_kept"),
 ];
+
+/// The recordings the presets' recorded receivers follow, embedded from `scenarios/recordings/`,
+/// each with the name the presets give it (`receiver.recording`, relative to `scenarios/`).
+pub const RECORDINGS: [(&str, &str); 3] = [
+    recording!("linear"),
+    recording!("hesitant"),
+    recording!("partial"),
+];
+
+/// The embedded recording a preset names `file` (`recordings/linear.csv`, say).
+pub fn recording(file: &str) -> Option<&'static str> {
+    let file = file.strip_prefix("./").unwrap_or(file);
+    RECORDINGS.iter().find(|(n, _)| *n == file).map(|(_, t)| *t)
+}
 
 /// The preset called `name`.
 pub fn find(name: &str) -> Option<&'static Preset> {

@@ -141,6 +141,7 @@ const RULES: &[Entry] = &[
         NonNegative,
     ),
     Group(transfer_start),
+    Group(recording),
     Key(
         "timeline.transfer_duration",
         |s| s.timeline.transfer_duration,
@@ -370,6 +371,20 @@ fn placements(s: &Scenario, r: &mut Report) {
             for (j, v) in a.iter().enumerate() {
                 r.rule(format!("{hand}.joint_angles[{k}][{j}]"), *v, Angle);
             }
+        }
+    }
+}
+
+/// The recorded receiver names its recording.
+fn recording(s: &Scenario, r: &mut Report) {
+    if s.receiver.behaviour == BehaviourSpec::Recorded {
+        let file = s.receiver.recording.as_deref().unwrap_or("");
+        if file.trim().is_empty() {
+            r.0.push(InvalidValue {
+                key: "receiver.recording".into(),
+                value: format!("{file:?}"),
+                expected: "a CSV file of t [s], load [kg], grip_force [N] (receiver.behaviour = \"recorded\")".into(),
+            });
         }
     }
 }

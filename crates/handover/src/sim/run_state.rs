@@ -14,7 +14,7 @@ use crate::strategy::{Giver, PhaseChange, Receiver};
 use nalgebra::Vector3;
 
 /// The receiver's part of a scenario: its state machine, placements and contact time t_0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReceiverSetup {
     /// The receiver's strategy.
     pub strategy: Receiver,

@@ -42,11 +42,13 @@ pub(super) fn apply(sim: &mut Simulation) -> Result<bool, SimError> {
     let t = sim.data.state.time;
     let mut changed = false;
     // The receiver's contact at t_0.
-    if let Some(r) = sim.data.receiver {
-        if r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12 {
-            place_receiver(sim, &r.placements, r.joint_angles)?;
-            changed = true;
-        }
+    let due =
+        sim.data.receiver.as_ref().filter(|r| {
+            r.strategy.phase == ReceiverPhase::Approaching && t >= r.contact_time - 1e-12
+        });
+    if let Some((placements, angles)) = due.map(|r| (r.placements, r.joint_angles)) {
+        place_receiver(sim, &placements, angles)?;
+        changed = true;
     }
     let control = sim.evaluate_now()?.control;
     for hand in Hand::ALL {
@@ -140,10 +142,9 @@ fn place_receiver(
         );
     }
     let d = &mut sim.data;
-    if let Some(mut r) = d.receiver {
-        let m = d.state.hand_measurement(Hand::Receiver);
+    let m = d.state.hand_measurement(Hand::Receiver);
+    if let Some(r) = d.receiver.as_mut() {
         let p = r.strategy.touch(&mut d.hands[1], &m);
-        d.receiver = Some(r);
         publish::log(sim, EventKind::Phase(p));
     }
     Ok(())

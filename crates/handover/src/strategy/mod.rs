@@ -13,6 +13,7 @@
 //! - [`receiver`]: the receiver's behaviours and phases;
 //! - [`policy`]: the [`HandStrategy`] interface below, and sampled policies of one's own
 //!   ([`ControlPolicy`]) driven through it at the control instants they choose;
+//! - [`recording`]: a recorded receiver's load and grip profile, read from CSV;
 //! - [`rng`]: the seeded generator of the noisy profiles (and of the CLI's random sweeps).
 //!
 //! Both machines offer the simulation the same four entry points, the trait
@@ -25,6 +26,7 @@
 pub mod giver;
 pub mod policy;
 pub mod receiver;
+pub mod recording;
 pub mod rng;
 
 pub use giver::{Giver, GiverParams, GiverPhase, GiverStrategyKind};
@@ -33,6 +35,7 @@ pub use policy::{
     PolicyDriver, PolicyError,
 };
 pub use receiver::{Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
+pub use recording::{Recording, RecordingError, RecordingRow, RecordingTime};
 pub use rng::SplitMix64;
 
 /// A phase change, reported to the simulation.

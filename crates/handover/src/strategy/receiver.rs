@@ -1,12 +1,15 @@
 //! The receiver's behaviours: the robotic Algorithm 2, MED 2014's estimating receiver, the
-//! insufficiently responsive one, and human-like variants. A state machine over
+//! insufficiently responsive one, human-like variants, and a recorded person's load and grip
+//! ([`Recording`]). A state machine over
 //! [`ReceiverPhase`]: approaching → touching (t_0) → loading (t_start) → estimating (the haptic
 //! cue, for the behaviours that respond to it).
 
+use super::recording::Recording;
 use super::rng::SplitMix64;
 use super::PhaseChange;
 use crate::control::{ControlOutput, GraspController, GripLaw, HandMeasurement, LoadLaw, Profile};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Phases of the receiver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -41,11 +44,14 @@ pub enum ReceiverBehaviour {
     Hesitant,
     /// The robot's ramp with seeded noise on its knots; responds to the cue.
     Noisy,
+    /// A recorded person: load and grip interpolated linearly in a [`Recording`] from its
+    /// contact on, whatever it senses (the recording is its response).
+    Recorded,
 }
 
 impl ReceiverBehaviour {
     /// All behaviours, with their names.
-    pub const ALL: [ReceiverBehaviour; 7] = [
+    pub const ALL: [ReceiverBehaviour; 8] = [
         ReceiverBehaviour::Robot,
         ReceiverBehaviour::Estimating,
         ReceiverBehaviour::Weak,
@@ -53,19 +59,20 @@ impl ReceiverBehaviour {
         ReceiverBehaviour::Slow,
         ReceiverBehaviour::Hesitant,
         ReceiverBehaviour::Noisy,
+        ReceiverBehaviour::Recorded,
     ];
 
     /// Whether the behaviour switches to its estimator on the haptic cue.
     pub fn responds_to_cue(self) -> bool {
         !matches!(
             self,
-            ReceiverBehaviour::Weak | ReceiverBehaviour::Estimating
+            ReceiverBehaviour::Weak | ReceiverBehaviour::Estimating | ReceiverBehaviour::Recorded
         )
     }
 }
 
 /// Parameters of the receiver.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReceiverParams {
     /// Behaviour.
     pub behaviour: ReceiverBehaviour,
@@ -99,10 +106,12 @@ pub struct ReceiverParams {
     pub noise_interval: f64,
     /// Seed of the noisy receiver.
     pub seed: u64,
+    /// The recorded receiver's load and grip, in simulation time (shared, never copied in a run).
+    pub recording: Option<Arc<Recording>>,
 }
 
 /// The receiver's state machine.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Receiver {
     /// Parameters.
     pub params: ReceiverParams,
@@ -128,6 +137,9 @@ impl Receiver {
         hand.take_hold(m);
         hand.grip = GripLaw::Constant(p.initial_grip);
         hand.load = LoadLaw::Constant(0.0);
+        if let Some(r) = self.recording() {
+            follow(hand, r, m.time);
+        }
         if p.behaviour == ReceiverBehaviour::Estimating {
             hand.start_estimator(m, p.initial_estimate);
             hand.grip = GripLaw::AffineInLoad {
@@ -142,6 +154,12 @@ impl Receiver {
     /// The next time at which the receiver acts on its own, after `t`.
     pub fn next_time_event(&self, t: f64) -> Option<f64> {
         let p = &self.params;
+        if let Some(r) = self.recording() {
+            return match self.phase {
+                ReceiverPhase::Touching | ReceiverPhase::Loading => r.next_time(t),
+                _ => None,
+            };
+        }
         match self.phase {
             ReceiverPhase::Touching
                 if p.behaviour != ReceiverBehaviour::Estimating && p.transfer_start > t =>
@@ -182,6 +200,8 @@ impl Receiver {
                 ];
                 Profile::new(&knots).map_or(rate(t, p.load_rate), LoadLaw::Profile)
             }
+            // Followed segment by segment in `on_time` instead.
+            ReceiverBehaviour::Recorded => LoadLaw::Constant(0.0),
             ReceiverBehaviour::Noisy => {
                 let mut rng = SplitMix64::new(p.seed);
                 let mut knots = [(0.0, 0.0); crate::control::MAX_KNOTS];
@@ -201,7 +221,18 @@ impl Receiver {
         hand: &mut GraspController,
         m: &HandMeasurement,
     ) -> Option<PhaseChange> {
-        let p = self.params;
+        if let Some(r) = self.recording() {
+            if !matches!(self.phase, ReceiverPhase::Touching | ReceiverPhase::Loading) {
+                return None;
+            }
+            let (load, _) = follow(hand, r, m.time);
+            if self.phase == ReceiverPhase::Touching && load > 0.0 {
+                self.phase = ReceiverPhase::Loading;
+                return Some(PhaseChange::Receiver(self.phase));
+            }
+            return None;
+        }
+        let p = &self.params;
         if self.phase != ReceiverPhase::Touching
             || p.behaviour == ReceiverBehaviour::Estimating
             || m.time < p.transfer_start
@@ -218,6 +249,14 @@ impl Receiver {
         };
         self.phase = ReceiverPhase::Loading;
         Some(PhaseChange::Receiver(self.phase))
+    }
+
+    /// The recording the receiver follows (the recorded behaviour's).
+    pub fn recording(&self) -> Option<&Recording> {
+        match self.params.behaviour {
+            ReceiverBehaviour::Recorded => self.params.recording.as_deref(),
+            _ => None,
+        }
     }
 
     /// The haptic-cue guard: threshold − min(ẏ_t3, ẏ_t4), negative once both fingertips move up
@@ -250,4 +289,25 @@ impl Receiver {
         self.cue_time = Some(m.time);
         Some(PhaseChange::Receiver(self.phase))
     }
+}
+
+/// Sets `hand`'s load and grip laws to the recording's segment at `t`: a linear ramp to the next
+/// row, or the last row's values held (a ramp of zero length, whose kink at the row's time
+/// restarts the integrator there); returns the (load [kg], grip [N]) at `t`.
+fn follow(hand: &mut GraspController, recording: &Recording, t: f64) -> (f64, f64) {
+    let (a, b) = recording.segment(t);
+    let b = b.unwrap_or(a);
+    hand.load = LoadLaw::Ramp {
+        start: a.time,
+        end: b.time,
+        from: a.load,
+        to: b.load,
+    };
+    hand.grip = GripLaw::Ramp {
+        start: a.time,
+        end: b.time,
+        from: a.grip_force,
+        to: b.grip_force,
+    };
+    recording.value(t)
 }

@@ -83,6 +83,7 @@ impl Schema {
         if let Value::Table(t) = &mut defaults {
             for (hand, key, value) in [
                 ("receiver", "load_cap", Value::Float(0.0)),
+                ("receiver", "recording", Value::String(String::new())),
                 ("giver", "joint_angles", angles.clone()),
                 ("receiver", "joint_angles", angles),
             ] {

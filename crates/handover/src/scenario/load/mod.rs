@@ -230,6 +230,25 @@ impl Loaded {
             .map(str::to_owned)
     }
 
+    /// The file the recorded receiver reads (`receiver.recording`, as given), when its
+    /// behaviour is `recorded`.
+    pub fn recording_file(&self) -> Option<&str> {
+        let r = &self.scenario.receiver;
+        match r.behaviour {
+            super::BehaviourSpec::Recorded => r.recording.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// Attaches the recorded receiver's CSV text, read by the caller from the file that
+    /// messages call `name`; a bad recording is reported as `name:line: problem`.
+    pub fn attach_recording(&mut self, name: &str, text: &str) -> Result<(), LoadError> {
+        let recording =
+            crate::strategy::Recording::parse(text).map_err(|e| LoadError::one(e.in_file(name)))?;
+        self.scenario.receiver.recording_data = Some(std::sync::Arc::new(recording));
+        Ok(())
+    }
+
     /// Compiles the scenario into a simulation ([`Scenario::build`]: validation, then the
     /// placements by inverse kinematics), naming the source of any bad value.
     pub fn build(&self) -> Result<Simulation, LoadError> {
