@@ -248,6 +248,11 @@ def check_screenshot(run_dir, t, out_dir, has_receiver):
     shot = os.path.join(out_dir, f"{os.path.basename(os.path.normpath(run_dir))}-t{t}.png")
     browse(["--window-size=1400,1250", "--virtual-time-budget=5000", f"--screenshot={shot}"],
            "file://" + os.path.abspath(page) + f"#t={t}")
+    check_scene_pixels(shot, has_receiver)
+
+
+def check_scene_pixels(shot, has_receiver):
+    """A screenshot is not blank and shows the scene's colours."""
     width, height, channels, rows = png_pixels(shot)
     n, total, squares = 0, 0.0, 0.0
     colours = {"giver blue": 0, "receiver red": 0, "object grey": 0}

@@ -30,6 +30,21 @@ pub enum Command {
     /// Merge the shards of a sweep (`sweep --shard K/N`) into the outputs of the whole sweep,
     /// after checking that each shard is there once, complete and of the same sweep.
     SweepMerge(SweepMergeArgs),
+    /// Serve a page on 127.0.0.1 where you are the receiver: the simulation runs in real time
+    /// and your mouse or keys set the receiver's load and grip; each try can be saved as a
+    /// recording.
+    Live(LiveArgs),
+}
+
+/// Arguments of `live`.
+#[derive(Debug, Args)]
+pub struct LiveArgs {
+    /// The port on 127.0.0.1 (0: a free one, chosen by the system).
+    #[arg(long, default_value_t = 0)]
+    pub port: u16,
+    /// The preset a new page starts with (one with a receiver; the page can choose another).
+    #[arg(long, default_value = "fig1")]
+    pub preset: String,
 }
 
 /// Arguments of `sweep`.

@@ -7,11 +7,12 @@
 //! - [`summary`]: the result of a run (`summary.json`, the screen summary);
 //! - [`output`]: the output files, one format per file behind the [`output::Output`] trait;
 //! - [`run`], [`check`], [`sweep`] (with `sweep-merge`; its maps in [`sweep_map`] and its page
-//!   in [`sweep_report`]): the subcommands.
+//!   in [`sweep_report`]), [`live`] (the web server of `handover live`): the subcommands.
 
 pub mod check;
 pub mod cli;
 pub mod error;
+pub mod live;
 pub mod load;
 pub mod output;
 pub mod presets;
@@ -32,6 +33,7 @@ pub fn execute(cli: &Cli) -> Result<(), CliError> {
         Command::Check(args) => check::check(args),
         Command::Sweep(args) => sweep::sweep_command(args),
         Command::SweepMerge(args) => sweep::merge_command(args),
+        Command::Live(args) => live::live(args),
         Command::Presets => {
             let width = presets::PRESETS
                 .iter()

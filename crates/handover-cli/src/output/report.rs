@@ -16,8 +16,9 @@
 use super::events_csv::{event_detail, event_kind};
 use super::scene::{frames, Frame};
 use super::{write_file, Output, RunRecord};
+use handover::model::Model;
 use handover::model::FINGERS;
-use handover::scenario::FrictionKind;
+use handover::scenario::{FrictionKind, Scenario};
 use handover::sim::EventKind;
 use handover::state::{ContactMode, SlipDirection};
 use serde_json::json;
@@ -64,7 +65,9 @@ fn column(
 }
 
 /// Code of a contact mode in the page: 0 rolling, 1 sliding+, 2 sliding−, 3 separated.
-fn mode_code(m: ContactMode) -> f64 {
+/// The code of a contact mode in the page's frames (`HandoverScene`: 0 rolling, 1 sliding+,
+/// 2 sliding−, 3 separated).
+pub fn mode_code(m: ContactMode) -> f64 {
     match m {
         ContactMode::Rolling => 0.0,
         ContactMode::Sliding(SlipDirection::Positive) => 1.0,
@@ -219,20 +222,7 @@ pub fn data(run: &RunRecord) -> anyhow::Result<String> {
             })
         })
         .collect();
-    let geometry = json!({
-        "bases": model.fingers.iter().map(|f| [f.base.x, f.base.y]).collect::<Vec<_>>(),
-        "tip_radius": model.fingers[0].tip_radius,
-        "width": model.object.width,
-        "height": model.object.height,
-        "friction": match scenario.contact.friction {
-            FrictionKind::Ideal => "ideal",
-            FrictionKind::Coulomb => "coulomb",
-        },
-        "mu": scenario.contact.mu,
-        "has_receiver": scenario.has_receiver(),
-        "cue_threshold": scenario.receiver.cue_threshold,
-        "object_mass": scenario.object.mass,
-    });
+    let geometry = geometry(scenario, &model);
     let marks = json!({
         "t_0": s.receiver_contact_time,
         "t_start": s.transfer_start_time,
@@ -253,6 +243,25 @@ pub fn data(run: &RunRecord) -> anyhow::Result<String> {
     text.pop();
     let _ = write!(text, ",\"columns\":{cols}}}");
     Ok(inline_json(&text))
+}
+
+/// The scene's geometry as `HandoverScene` takes it (report.js), with the cue threshold and
+/// the object's mass.
+pub fn geometry(scenario: &Scenario, model: &Model) -> serde_json::Value {
+    json!({
+        "bases": model.fingers.iter().map(|f| [f.base.x, f.base.y]).collect::<Vec<_>>(),
+        "tip_radius": model.fingers[0].tip_radius,
+        "width": model.object.width,
+        "height": model.object.height,
+        "friction": match scenario.contact.friction {
+            FrictionKind::Ideal => "ideal",
+            FrictionKind::Coulomb => "coulomb",
+        },
+        "mu": scenario.contact.mu,
+        "has_receiver": scenario.has_receiver(),
+        "cue_threshold": scenario.receiver.cue_threshold,
+        "object_mass": scenario.object.mass,
+    })
 }
 
 /// The whole page.

@@ -73,7 +73,7 @@ fn chain(model: &Model, finger: usize, q: &[f64; 3]) -> [[f64; 2]; 4] {
 }
 
 /// The frame of recorded row `k`; its tip centres are the recorded ones.
-fn row_frame(model: &Model, rows: &[Row], k: usize) -> Frame {
+pub fn row_frame(model: &Model, rows: &[Row], k: usize) -> Frame {
     let r = &rows[k];
     let mut chains: [[[f64; 2]; 4]; FINGERS] =
         std::array::from_fn(|i| chain(model, i, &r.joint_angles[i]));
