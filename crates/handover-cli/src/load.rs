@@ -122,29 +122,7 @@ pub fn source(file: Option<&Path>, preset: Option<&str>) -> Result<Source, CliEr
 /// recorded receiver's recording is read too (relative to the scenario file; a preset's is
 /// embedded with it).
 pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
-    let origin = source.origin.clone();
     let mut loaded = handover::scenario::load::load(source, sets)?;
-    if let Some(file) = loaded.recording_file().map(str::to_owned) {
-        let (name, text) = match &origin {
-            Origin::Preset(p) => match presets::recording(&file) {
-                Some(text) => (format!("preset `{p}`: {file}"), text.to_owned()),
-                None => {
-                    return Err(CliError::bad_input(format!(
-                        "preset `{p}`: receiver.recording = {file:?}: expected one of the \
-                         recordings shipped with the presets ({})",
-                        presets::RECORDINGS.map(|(n, _)| n).join(", ")
-                    )))
-                }
-            },
-            Origin::File(scenario) => {
-                let dir = Path::new(scenario).parent().unwrap_or(Path::new(""));
-                let path = dir.join(&file);
-                let text = read_input(&path, "recording")?;
-                (path.display().to_string(), text)
-            }
-            Origin::Default => (file.clone(), read_input(Path::new(&file), "recording")?),
-        };
-        loaded.attach_recording(&name, &text)?;
-    }
+    loaded.resolve_recording(|path| read_input(path, "recording").map_err(|e| e.to_string()))?;
     Ok(loaded)
 }

@@ -30,8 +30,17 @@ fn source(kind: &str, name: &str, text: &str) -> Source {
     }
 }
 
+/// Loads a scenario; a recorded receiver's recording is read relative to the scenario file (a
+/// preset's is embedded with it).
 fn load_scenario(kind: &str, name: &str, text: &str, sets: Vec<String>) -> PyResult<Loaded> {
-    load(source(kind, name, text), &sets).map_err(value_error)
+    let mut loaded = load(source(kind, name, text), &sets).map_err(value_error)?;
+    loaded
+        .resolve_recording(|path| {
+            std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: cannot read the recording: {e}", path.display()))
+        })
+        .map_err(value_error)?;
+    Ok(loaded)
 }
 
 /// The names of the embedded presets.

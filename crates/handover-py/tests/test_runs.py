@@ -16,7 +16,7 @@ PRESETS = handover.presets()
 
 
 def test_presets_are_the_tools():
-    assert PRESETS[0] == "fig1" and len(PRESETS) == 9
+    assert PRESETS[0] == "fig1" and len(PRESETS) == 12
 
 
 @pytest.mark.parametrize("preset", PRESETS)

@@ -249,6 +249,43 @@ impl Loaded {
         Ok(())
     }
 
+    /// Attaches the recorded receiver's recording when the scenario has one
+    /// ([`Loaded::recording_file`]): a preset's from the recordings embedded with the presets
+    /// ([`super::presets::recording`]), a file's read by `read` from its path relative to the
+    /// scenario file (for the default scenario, as given). `read` returns the text, or the
+    /// message of why it could not (naming the path).
+    pub fn resolve_recording(
+        &mut self,
+        read: impl FnOnce(&Path) -> Result<String, String>,
+    ) -> Result<(), LoadError> {
+        let Some(file) = self.recording_file().map(str::to_owned) else {
+            return Ok(());
+        };
+        let (name, text) = match &self.source.origin {
+            Origin::Preset(p) => match super::presets::recording(&file) {
+                Some(text) => (format!("preset `{p}`: {file}"), text.to_owned()),
+                None => {
+                    return Err(LoadError::one(format!(
+                        "preset `{p}`: receiver.recording = {file:?}: expected one of the \
+                         recordings shipped with the presets ({})",
+                        super::presets::RECORDINGS.map(|(n, _)| n).join(", ")
+                    )))
+                }
+            },
+            Origin::File(scenario) => {
+                let dir = Path::new(scenario).parent().unwrap_or(Path::new(""));
+                let path = dir.join(&file);
+                let text = read(&path).map_err(LoadError::one)?;
+                (path.display().to_string(), text)
+            }
+            Origin::Default => (
+                file.clone(),
+                read(Path::new(&file)).map_err(LoadError::one)?,
+            ),
+        };
+        self.attach_recording(&name, &text)
+    }
+
     /// Compiles the scenario into a simulation ([`Scenario::build`]: validation, then the
     /// placements by inverse kinematics), naming the source of any bad value.
     pub fn build(&self) -> Result<Simulation, LoadError> {
