@@ -43,7 +43,7 @@ pub struct LiveArgs {
     #[arg(long, default_value_t = 0)]
     pub port: u16,
     /// The preset a new page starts with (one with a receiver; the page can choose another).
-    #[arg(long, default_value = "fig1")]
+    #[arg(long, value_name = "NAME", default_value = "fig1")]
     pub preset: String,
 }
 
