@@ -118,7 +118,11 @@ pub fn source(file: Option<&Path>, preset: Option<&str>) -> Result<Source, CliEr
     }
 }
 
-/// Parses the source, applies the `--set KEY=VALUE` overrides and validates the scenario.
+/// Parses the source, applies the `--set KEY=VALUE` overrides and validates the scenario; a
+/// recorded receiver's recording is read too (relative to the scenario file; a preset's is
+/// embedded with it).
 pub fn load(source: Source, sets: &[String]) -> Result<Loaded, CliError> {
-    Ok(handover::scenario::load::load(source, sets)?)
+    let mut loaded = handover::scenario::load::load(source, sets)?;
+    loaded.resolve_recording(|path| read_input(path, "recording").map_err(|e| e.to_string()))?;
+    Ok(loaded)
 }

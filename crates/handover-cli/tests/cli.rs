@@ -76,6 +76,9 @@ preset_tests! {
     preset_noisy => "noisy",
     preset_wedge_hands_over => "wedge",
     preset_hexagon_hands_over => "hexagon",
+    preset_recorded_linear => "recorded-linear",
+    preset_recorded_hesitant => "recorded-hesitant",
+    preset_recorded_partial => "recorded-partial",
 }
 
 #[test]

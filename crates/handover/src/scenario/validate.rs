@@ -144,6 +144,7 @@ const RULES: &[Entry] = &[
         NonNegative,
     ),
     Group(transfer_start),
+    Group(recording),
     Key(
         "timeline.transfer_duration",
         |s| s.timeline.transfer_duration,
@@ -591,6 +592,20 @@ fn face_placements(s: &Scenario, r: &mut Report) {
                     Finite,
                 );
             }
+        }
+    }
+}
+
+/// The recorded receiver names its recording.
+fn recording(s: &Scenario, r: &mut Report) {
+    if s.receiver.behaviour == BehaviourSpec::Recorded {
+        let file = s.receiver.recording.as_deref().unwrap_or("");
+        if file.trim().is_empty() {
+            r.0.push(InvalidValue {
+                key: "receiver.recording".into(),
+                value: format!("{file:?}"),
+                expected: "a CSV file of t [s], load [kg], grip_force [N] (receiver.behaviour = \"recorded\")".into(),
+            });
         }
     }
 }

@@ -14,6 +14,7 @@
 //! - [`policy`]: the [`HandStrategy`] interface below, and sampled policies of one's own
 //!   ([`ControlPolicy`]) driven through it at the control instants they choose;
 //! - [`cue`]: the receiver's haptic cues (Algorithm 2's, and one relative to its own ramp);
+//! - [`recording`]: a recorded receiver's load and grip profile, read from CSV;
 //! - [`rng`]: the seeded generator of the noisy profiles (and of the CLI's random sweeps).
 //!
 //! Both machines offer the simulation the same four entry points, the trait
@@ -27,6 +28,7 @@ pub mod cue;
 pub mod giver;
 pub mod policy;
 pub mod receiver;
+pub mod recording;
 pub mod rng;
 
 pub use giver::{Giver, GiverParams, GiverPhase, GiverStrategyKind};
@@ -35,6 +37,7 @@ pub use policy::{
     PolicyDriver, PolicyError,
 };
 pub use receiver::{HapticCue, Receiver, ReceiverBehaviour, ReceiverParams, ReceiverPhase};
+pub use recording::{Recording, RecordingError, RecordingRow, RecordingTime};
 pub use rng::SplitMix64;
 
 /// A phase change, reported to the simulation.

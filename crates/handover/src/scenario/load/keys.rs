@@ -98,6 +98,7 @@ impl Schema {
             }
             for (hand, key, value) in [
                 ("receiver", "load_cap", Value::Float(0.0)),
+                ("receiver", "recording", Value::String(String::new())),
                 ("giver", "joint_angles", angles.clone()),
                 ("receiver", "joint_angles", angles),
                 ("controller", "period", Value::Float(0.0)),

@@ -230,6 +230,62 @@ impl Loaded {
             .map(str::to_owned)
     }
 
+    /// The file the recorded receiver reads (`receiver.recording`, as given), when its
+    /// behaviour is `recorded`.
+    pub fn recording_file(&self) -> Option<&str> {
+        let r = &self.scenario.receiver;
+        match r.behaviour {
+            super::BehaviourSpec::Recorded => r.recording.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// Attaches the recorded receiver's CSV text, read by the caller from the file that
+    /// messages call `name`; a bad recording is reported as `name:line: problem`.
+    pub fn attach_recording(&mut self, name: &str, text: &str) -> Result<(), LoadError> {
+        let recording =
+            crate::strategy::Recording::parse(text).map_err(|e| LoadError::one(e.in_file(name)))?;
+        self.scenario.receiver.recording_data = Some(std::sync::Arc::new(recording));
+        Ok(())
+    }
+
+    /// Attaches the recorded receiver's recording when the scenario has one
+    /// ([`Loaded::recording_file`]): a preset's from the recordings embedded with the presets
+    /// ([`super::presets::recording`]), a file's read by `read` from its path relative to the
+    /// scenario file (for the default scenario, as given). `read` returns the text, or the
+    /// message of why it could not (naming the path).
+    pub fn resolve_recording(
+        &mut self,
+        read: impl FnOnce(&Path) -> Result<String, String>,
+    ) -> Result<(), LoadError> {
+        let Some(file) = self.recording_file().map(str::to_owned) else {
+            return Ok(());
+        };
+        let (name, text) = match &self.source.origin {
+            Origin::Preset(p) => match super::presets::recording(&file) {
+                Some(text) => (format!("preset `{p}`: {file}"), text.to_owned()),
+                None => {
+                    return Err(LoadError::one(format!(
+                        "preset `{p}`: receiver.recording = {file:?}: expected one of the \
+                         recordings shipped with the presets ({})",
+                        super::presets::RECORDINGS.map(|(n, _)| n).join(", ")
+                    )))
+                }
+            },
+            Origin::File(scenario) => {
+                let dir = Path::new(scenario).parent().unwrap_or(Path::new(""));
+                let path = dir.join(&file);
+                let text = read(&path).map_err(LoadError::one)?;
+                (path.display().to_string(), text)
+            }
+            Origin::Default => (
+                file.clone(),
+                read(Path::new(&file)).map_err(LoadError::one)?,
+            ),
+        };
+        self.attach_recording(&name, &text)
+    }
+
     /// Compiles the scenario into a simulation ([`Scenario::build`]: validation, then the
     /// placements by inverse kinematics), naming the source of any bad value.
     pub fn build(&self) -> Result<Simulation, LoadError> {
