@@ -51,6 +51,30 @@ fn plot_error<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow::anyhow!("plotting: {e}")
 }
 
+/// A facet's value as its title shows it: a number of many digits in four significant ones
+/// (`9.587e-5` for 0.00009587379924285257, `0.1235` for 0.123456789), anything else as written.
+fn label(text: &str) -> String {
+    match text.parse::<f64>() {
+        Ok(v) if text.len() > 8 && v.is_finite() && v != 0.0 => {
+            let rounded: f64 = format!("{v:.3e}").parse().unwrap_or(v);
+            if (1e-4..1e7).contains(&rounded.abs()) {
+                format!("{rounded}")
+            } else {
+                format!("{rounded:e}")
+            }
+        }
+        _ => text.to_string(),
+    }
+}
+
+/// The caption's font size: 20 px, or smaller (down to 11 px) so that a long facet fits the map's
+/// width (the embedded font's glyphs average about 0.55 em).
+fn caption_size<DB: DrawingBackend>(title: &str, area: &DrawingArea<DB, Shift>) -> f64 {
+    let width = area.dim_in_pixel().0 as f64 - 30.0;
+    let chars = title.chars().count().max(1) as f64;
+    (width / (0.55 * chars)).clamp(11.0, 20.0)
+}
+
 struct MapData<'a> {
     title: String,
     xs: Vec<String>,
@@ -68,7 +92,7 @@ fn draw_map<DB: DrawingBackend>(
     area.fill(&WHITE).map_err(plot_error)?;
     let (nx, ny) = (data.xs.len(), data.ys.len());
     let mut chart = ChartBuilder::on(area)
-        .caption(&data.title, ("sans-serif", 20))
+        .caption(&data.title, ("sans-serif", caption_size(&data.title, area)))
         .margin(15)
         .margin_right(190)
         .x_label_area_size(60)
@@ -188,9 +212,9 @@ pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> any
     for row in &table.rows {
         let f = facet_keys
             .iter()
-            .map(|(k, c)| format!("{k}={}", row[*c]))
+            .map(|(k, c)| format!("{k} = {}", label(&row[*c])))
             .collect::<Vec<_>>()
-            .join(",");
+            .join(", ");
         facets.entry(f).or_default().push(row);
     }
     let value_col = map.value.as_deref().and_then(|v| table.column(v));
@@ -275,4 +299,19 @@ pub fn draw_maps(sweep: &Sweep, map: &MapSpec, table: &Table, out: &Path) -> any
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::label;
+
+    #[test]
+    fn facet_labels_keep_four_significant_digits_of_long_numbers() {
+        assert_eq!(label("0.00009587379924285257"), "9.587e-5");
+        assert_eq!(label("0.123456789"), "0.1235");
+        assert_eq!(label("123456789.5"), "1.235e8");
+        assert_eq!(label("0.00025"), "0.00025");
+        assert_eq!(label("differentiated"), "differentiated");
+        assert_eq!(label("0.0"), "0.0");
+    }
 }
