@@ -1,8 +1,9 @@
 //! Stage 5, resolve: after a located event the strategies' guards are applied and the contact
 //! modes made consistent by the [`ContactLaw`] (one-at-a-time repair: tension → separated,
 //! cone → sliding, slip stop → rolling, penetration in front of the face while approaching →
-//! impact; if that cycles, a search over the combinations of the touching contacts' modes); at
-//! a time event the time events apply and are resolved in turn.
+//! impact; if that cycles, a search over the combinations of the touching contacts' modes, at
+//! once when the repair would repeat a switch); at a time event the time events apply and are
+//! resolved in turn.
 
 use super::event::{EventKind, SimError};
 use super::locate::StepEnd;
@@ -34,6 +35,7 @@ pub(super) fn at_step_end(sim: &mut Simulation, end: &StepEnd) -> Result<bool, S
 /// Returns whether anything changed.
 pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
     let mut changed = strategy_guards(sim)?;
+    let mut repair = Repair::from(sim);
     for _ in 0..REPAIR_ROUNDS {
         match violation(sim)? {
             None => {
@@ -54,9 +56,17 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
             }
             Some((i, _, ModeReason::Impact)) => {
                 impact(sim, i)?;
+                repair = Repair::from(sim);
                 changed = true;
             }
             Some((i, to, reason)) => {
+                if repair.repeats(sim.data.state.modes, i, to) {
+                    // The repair would go round the same switches again (a contact at its cone
+                    // whose slip decelerates, say): undo them and search the combinations.
+                    repair.undo(sim);
+                    search(sim)?;
+                    return Ok(true);
+                }
                 switch(sim, i, to, reason);
                 let (model, state) = (&sim.model, &mut sim.data.state);
                 if to == ContactMode::Rolling {
@@ -73,8 +83,58 @@ pub(super) fn modes(sim: &mut Simulation) -> Result<bool, SimError> {
     Ok(true)
 }
 
-/// Whether an unlocked separated contact on its face, at zero gap and not moving apart, is
-/// driven into the face (the law's separated mode inconsistent there).
+/// The one-at-a-time repair of one instant since its last impact (or its start): the run state
+/// it started from, and the switches it made, each with the modes it was made from.
+struct Repair {
+    state: crate::state::State,
+    slip_armed: [bool; FINGERS],
+    events: usize,
+    switches: [([ContactMode; FINGERS], usize, ContactMode); REPAIR_ROUNDS],
+    count: usize,
+}
+
+impl Repair {
+    /// A repair starting from the current run state.
+    fn from(sim: &Simulation) -> Self {
+        let d = &sim.data;
+        Repair {
+            state: d.state,
+            slip_armed: d.slip_armed,
+            events: d.events.len(),
+            switches: [([ContactMode::Rolling; FINGERS], 0, ContactMode::Rolling); REPAIR_ROUNDS],
+            count: 0,
+        }
+    }
+
+    /// Records the switch of contact `i` to `to` from the modes `modes`; true when this repair
+    /// already made that switch from those modes: the repair, a deterministic function of the
+    /// modes and the state (which its switches change only by round-off), is cycling.
+    fn repeats(&mut self, modes: [ContactMode; FINGERS], i: usize, to: ContactMode) -> bool {
+        let switch = (modes, i, to);
+        if self.switches[..self.count].contains(&switch) {
+            return true;
+        }
+        if self.count < REPAIR_ROUNDS {
+            self.switches[self.count] = switch;
+            self.count += 1;
+        }
+        false
+    }
+
+    /// Restores the run state the repair started from and drops the events it logged.
+    fn undo(&self, sim: &mut Simulation) {
+        let d = &mut sim.data;
+        d.state = self.state;
+        d.slip_armed = self.slip_armed;
+        let logged = d.events.len() - self.events;
+        d.events.truncate(self.events);
+        d.stats.events -= logged as u64;
+    }
+}
+
+/// Whether an unlocked separated contact on its face, at zero gap and at rest along the normal
+/// (neither approaching nor moving apart), is driven into the face (the law's separated mode
+/// inconsistent there).
 fn driven_resting_contact(sim: &mut Simulation) -> Result<bool, SimError> {
     let law = sim.law();
     let st = sim.data.state;
@@ -84,7 +144,7 @@ fn driven_resting_contact(sim: &mut Simulation) -> Result<bool, SimError> {
             && st.modes[i] == ContactMode::Separated
             && c[i].gap.abs() <= GAP_TOLERANCE
             && c[i].point_in_object.y.abs() <= law.half_height
-            && c[i].approach_velocity >= -SPEED_TOLERANCE
+            && c[i].approach_velocity.abs() <= SPEED_TOLERANCE
     };
     if !(0..FINGERS).any(at_rest) {
         return Ok(false);
@@ -341,6 +401,17 @@ fn search(sim: &mut Simulation) -> Result<(), SimError> {
                     state.rolling_reference[i] = c[i].rolling_coordinate;
                 }
             }
+            // A contact may start rolling only without slip; the law is then read at the state
+            // projected onto the combination's rows (a tip that still approached its face has
+            // its approach taken by the projection, a plastic impact on those rows).
+            let slipping = (0..FINGERS).any(|i| {
+                modes[i] == ContactMode::Rolling
+                    && original.modes[i] != ContactMode::Rolling
+                    && c[i].slip_velocity.abs() > SPEED_TOLERANCE
+            });
+            if slipping || dynamics::project(&sim.model, &mut sim.data.state).is_err() {
+                continue;
+            }
             if consistent(sim, &law)? {
                 let chosen = sim.data.state;
                 sim.data.state = original;
@@ -350,7 +421,6 @@ fn search(sim: &mut Simulation) -> Result<(), SimError> {
                     }
                 }
                 sim.data.state = chosen;
-                dynamics::project(&sim.model, &mut sim.data.state)?;
                 return Ok(());
             }
         }
