@@ -9,7 +9,12 @@ For a run's report:
   `data-t`, the object's `data-x`, `data-y`, `data-theta` and the tips' `data-x`, `data-y` equal
   trajectory.csv's row at T to the precision the page writes (9 decimals: 0.5e-9 m, rad, s);
 - a screenshot is not blank (variance of the grey levels) and shows the scene: the giver's blue,
-  the receiver's red (when there is one) and the object's grey are among its pixels.
+  the receiver's red (when there is one) and the object's grey are among its pixels;
+- the object is drawn as its polygon (the page's geometry `vertices`, the scenario's outline) at
+  the shown pose: the points of #object are the vertices moved by #object's pose and mapped by
+  the scene's data-bounds and data-px-per-metre, and in a screenshot of the scene (the object in a
+  colour of its own) every pixel of the object lies inside that polygon (2 px margin) and the
+  object's pixels cover most of it.
 For a sweep's report: every row of results.csv is a row of the page's results table.
 """
 
@@ -17,6 +22,7 @@ import argparse
 import csv
 import html.parser
 import json
+import math
 import os
 import re
 import shutil
@@ -279,6 +285,103 @@ def check_scene_pixels(shot, has_receiver):
     print(f"{shot}: {width}x{height}, grey-level variance {variance:.0f}, scene pixels {colours}")
 
 
+# Appended to a copy of the page: the scene at the window's top left, one pixel per unit of its
+# viewBox and above the rest of the page, the object filled with a colour nothing else has (so
+# that the screenshot's pixels of that colour are the object's and a point (x, y) of the scene is
+# the pixel (x, y)).
+OUTLINE_DRIVER = """
+<style>#object { fill: #ff00ff; fill-opacity: 1; }</style>
+<script>
+(function () {
+  var svg = document.getElementById('scene'), box = svg.viewBox.baseVal;
+  svg.style.position = 'fixed'; svg.style.left = '0'; svg.style.top = '0'; svg.style.zIndex = '1000';
+  svg.style.width = box.width + 'px'; svg.style.height = box.height + 'px';
+  svg.style.maxWidth = 'none'; svg.style.border = 'none'; svg.style.margin = '0'; svg.style.padding = '0';
+  document.body.setAttribute('data-viewbox', [box.width, box.height].join(' '));
+})();
+</script>
+"""
+OUTLINE_COLOUR = (255, 0, 255)
+OUTLINE_WINDOW = (1600, 1400)
+
+
+def run_data(page):
+    text = open(page, encoding="utf-8").read()
+    m = re.search(r'<script id="run-data" type="application/json">(.*?)</script>', text, re.S)
+    if not m:
+        sys.exit(f"{page}: no run data")
+    return json.loads(m.group(1))
+
+
+def inside(polygon, x, y, margin):
+    """Whether (x, y) is inside the convex `polygon` (either winding) or within `margin` of it."""
+    n = len(polygon)
+    area = sum(polygon[k][0] * polygon[(k + 1) % n][1] - polygon[(k + 1) % n][0] * polygon[k][1] for k in range(n))
+    sign = 1.0 if area > 0 else -1.0
+    for k in range(n):
+        (ax, ay), (bx, by) = polygon[k], polygon[(k + 1) % n]
+        length = ((bx - ax) ** 2 + (by - ay) ** 2) ** 0.5
+        if sign * ((bx - ax) * (y - ay) - (by - ay) * (x - ax)) / length < -margin:
+            return False
+    return True
+
+
+def check_outline(run_dir, t, out_dir):
+    """The object drawn as the scenario's polygon at the shown pose, in the DOM and in pixels."""
+    page = os.path.join(run_dir, "report.html")
+    vertices = run_data(page)["geometry"]["vertices"]
+    with tempfile.TemporaryDirectory() as d:
+        copy = os.path.join(d, "report.html")
+        text = open(page, encoding="utf-8").read()
+        with open(copy, "w", encoding="utf-8") as f:
+            f.write(text.replace("</body>", OUTLINE_DRIVER + "</body>"))
+        url = "file://" + os.path.abspath(copy) + f"#t={t}"
+        window = f"--window-size={OUTLINE_WINDOW[0]},{OUTLINE_WINDOW[1]}"
+        dom = browse([window, "--virtual-time-budget=5000", "--dump-dom"], url)
+        shot = os.path.join(out_dir, f"{os.path.basename(os.path.normpath(run_dir))}-outline-t{t}.png")
+        browse([window, "--virtual-time-budget=5000", f"--screenshot={shot}"], url)
+    e = parse(dom).by_id
+    m = re.search(r'data-viewbox="([^"]*)"', dom)
+    if not m or "object" not in e or "scene" not in e:
+        sys.exit(f"{page}#t={t}: the object's outline was not drawn")
+    view = [float(v) for v in m.group(1).split()]
+    if view[0] > OUTLINE_WINDOW[0] or view[1] > OUTLINE_WINDOW[1]:
+        sys.exit(f"{page}: the scene ({view[0]:.0f}x{view[1]:.0f} px) does not fit the window {OUTLINE_WINDOW}")
+    b = [float(v) for v in e["scene"]["data-bounds"].split()]
+    k = float(e["scene"]["data-px-per-metre"])
+    x, y, theta = (float(e["object"][a]) for a in ("data-x", "data-y", "data-theta"))
+    c, s = math.cos(theta), math.sin(theta)
+    drawn = [[float(v) for v in p.split(",")] for p in e["object"]["points"].split()]
+    if len(drawn) != len(vertices):
+        sys.exit(f"{page}#t={t}: #object has {len(drawn)} points, the geometry {len(vertices)} vertices")
+    polygon, worst = [], 0.0
+    for (px, py), (vx, vy) in zip(drawn, vertices):
+        wx, wy = x + c * vx - s * vy, y + s * vx + c * vy
+        polygon.append(((wx - b[0]) * k, (b[3] - wy) * k))
+        worst = max(worst, abs(px - polygon[-1][0]), abs(py - polygon[-1][1]))
+    # The points are written to 0.01 px, the pose to 1e-9.
+    if worst > 0.005 + 4e-9 * k + 1e-9:
+        sys.exit(f"{page}#t={t}: #object's points are {worst:.3g} px from the polygon at the shown pose")
+    width, height, channels, rows = png_pixels(shot)
+    outside, filled = 0, 0
+    for py in range(min(height, int(view[1]))):
+        line = rows[py]
+        for px in range(min(width, int(view[0]))):
+            r, g, bl = line[px * channels:px * channels + 3]
+            if abs(r - OUTLINE_COLOUR[0]) + abs(g - OUTLINE_COLOUR[1]) + abs(bl - OUTLINE_COLOUR[2]) < 40:
+                if inside(polygon, px + 0.5, py + 0.5, 2.0):
+                    filled += 1
+                else:
+                    outside += 1
+    n = len(polygon)
+    area = abs(sum(polygon[j][0] * polygon[(j + 1) % n][1] - polygon[(j + 1) % n][0] * polygon[j][1] for j in range(n))) / 2
+    if outside > 0 or filled < 0.5 * area:
+        sys.exit(f"{shot}: {outside} pixels of the object outside its polygon, {filled} inside "
+                 f"(polygon area {area:.0f} px)")
+    print(f"{page}#t={t}: the object is its {n}-vertex polygon at the shown pose (points within {worst:.1e} px); "
+          f"{filled} of its pixels inside it (area {area:.0f} px), none outside")
+
+
 def check_sweep(sweep_dir):
     page = os.path.join(sweep_dir, "report.html")
     check_no_network(page)
@@ -317,6 +420,7 @@ def main():
         shots.append(summary["end_time"])
     for t in shots:
         check_screenshot(a.run_dir, t, out, has_receiver)
+    check_outline(a.run_dir, shots[len(shots) // 2], out)
     if a.sweep:
         check_sweep(a.sweep)
 

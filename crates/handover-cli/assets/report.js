@@ -7,13 +7,16 @@
   // ======================================================================================
   // Scene: draws one frame of a hand-over into an <svg> element.
   //
-  // geometry: { bases: [[x, y] x4] m, tip_radius m, width m, height m, friction: 'ideal' |
-  //             'coulomb', mu, has_receiver }
+  // geometry: { bases: [[x, y] x4] m, tip_radius m, vertices: [[x, y] ...] m (the object's
+  //             outline in its body frame, counter-clockwise; without it the box of width m x
+  //             height m), friction: 'ideal' | 'coulomb', mu, has_receiver }
   // frame:    { t s, object: [x m, y m, theta rad], chain: [[base, joint 2, joint 3, tip] x4]
   //             ([x, y] m each), f: [N x4], lambda: [N x4], modes: [0 rolling, 1 sliding+,
   //             2 sliding-, 3 separated] x4, phases: { giver, receiver } }
-  // The drawn elements carry what they show: the root data-t [s], #object data-x, data-y,
-  // data-theta [m, m, rad], #tip-1..#tip-4 data-x, data-y [m].
+  // The drawn elements carry what they show: the root data-t [s], data-bounds [x_min y_min
+  // x_max y_max, m] and data-px-per-metre (a point (x, y) is drawn at ((x - x_min) k,
+  // (y_max - y) k)), #object data-x, data-y, data-theta [m, m, rad] (its points: the outline at
+  // that pose), #tip-1..#tip-4 data-x, data-y [m].
   // ======================================================================================
   var MODE_NAMES = ['rolling', 'sliding+', 'sliding\u2212', 'separated'];
   var MODE_COLORS = ['#2ca02c', '#ff7f0e', '#9467bd', '#9a9a9a'];
@@ -43,6 +46,8 @@
   HandoverScene.prototype.setBounds = function (b) {
     this.bounds = b;
     var k = this.pxPerMetre;
+    this.svg.setAttribute('data-bounds', b.join(' '));
+    this.svg.setAttribute('data-px-per-metre', String(k));
     this.svg.setAttribute('viewBox', '0 0 ' + ((b[2] - b[0]) * k).toFixed(1) + ' ' +
       ((b[3] - b[1]) * k).toFixed(1));
     this.build();
@@ -115,20 +120,50 @@
 
   function setVisible(e, on) { e.setAttribute('visibility', on ? 'visible' : 'hidden'); }
 
-  // Unit inward normal n and tangent t = R(pi/2) n of finger i's face at object angle theta
-  // (fingers 1, 3 on the left face, 2, 4 on the right).
-  function axes(i, theta) {
-    var s = (i % 2 === 0) ? 1 : -1;
-    var n = [s * Math.cos(theta), s * Math.sin(theta)];
-    return { n: n, t: [-n[1], n[0]] };
+  // The object's outline in its body frame [m]: geometry.vertices, or the box of width x height.
+  function outlineOf(g) {
+    if (g.vertices && g.vertices.length >= 3) return g.vertices;
+    var hw = g.width / 2, hh = g.height / 2;
+    return [[hw, -hh], [hw, hh], [-hw, hh], [-hw, -hh]];
+  }
+
+  // The object's circumradius about its centre of mass [m].
+  function circumradius(g) {
+    return outlineOf(g).reduce(function (m, v) { return Math.max(m, Math.hypot(v[0], v[1])); }, 0);
+  }
+
+  // Unit inward normal n (from the tip centre into the object) and tangent t = R(pi/2) n of a
+  // fingertip centred at tip (world) against the outline vs (body frame) at pose o: along the
+  // line from the tip centre to the nearest point of the outline (an edge's inward normal over
+  // the edge, the tip centre -> vertex line on a vertex).
+  function axes(vs, o, tip) {
+    var c = Math.cos(o[2]), s = Math.sin(o[2]);
+    var dx = tip[0] - o[0], dy = tip[1] - o[1];
+    var px = c * dx + s * dy, py = -s * dx + c * dy;
+    var best = Infinity, n = [1, 0];
+    for (var k = 0; k < vs.length; k++) {
+      var a = vs[k], b = vs[(k + 1) % vs.length];
+      var ex = b[0] - a[0], ey = b[1] - a[1], len2 = ex * ex + ey * ey;
+      var u = len2 > 0 ? Math.max(0, Math.min(1, ((px - a[0]) * ex + (py - a[1]) * ey) / len2)) : 0;
+      var qx = a[0] + u * ex - px, qy = a[1] + u * ey - py, d = Math.hypot(qx, qy);
+      if (d < best) {
+        best = d;
+        // Over an edge's interior the edge's inward normal, beyond its end the line to the vertex.
+        var el = Math.sqrt(len2) || 1;
+        n = (u > 0 && u < 1) || d === 0 ? [-ey / el, ex / el] : [qx / d, qy / d];
+      }
+    }
+    var w = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+    return { n: w, t: [-w[1], w[0]] };
   }
 
   HandoverScene.prototype.draw = function (fr) {
     var g = this.g, r = g.tip_radius, self = this;
     this.svg.setAttribute('data-t', fr.t.toFixed(9));
     var o = fr.object, c = Math.cos(o[2]), s = Math.sin(o[2]);
-    var hw = g.width / 2, hh = g.height / 2;
-    var corners = [[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]].map(function (p) {
+    var vs = outlineOf(g);
+    var hh = vs.reduce(function (m, v) { return Math.max(m, Math.abs(v[1])); }, 0);
+    var corners = vs.map(function (p) {
       return self.pt([o[0] + c * p[0] - s * p[1], o[1] + s * p[0] + c * p[1]]);
     });
     this.object.setAttribute('points', corners.join(' '));
@@ -172,7 +207,7 @@
       f.label.setAttribute('x', this.X(ch[0][0]));
       f.label.setAttribute('y', receiver ? this.Y(ch[0][1]) - 12 : this.Y(ch[0][1]) + 22);
       f.links.parentNode.setAttribute('opacity', present ? (receiver && fr.phases && fr.phases.receiver === 'approaching' ? 0.45 : 1) : 0.15);
-      var ax = axes(i, o[2]);
+      var ax = axes(vs, o, tip);
       var touching = mode !== 3;
       var p = [tip[0] + r * ax.n[0], tip[1] + r * ax.n[1]];
       setVisible(f.contact, touching);
@@ -228,6 +263,8 @@
   window.HandoverScene = HandoverScene;
   window.HandoverScene.MODE_NAMES = MODE_NAMES;
   window.HandoverScene.MODE_COLORS = MODE_COLORS;
+  window.HandoverScene.outline = outlineOf;
+  window.HandoverScene.circumradius = circumradius;
 
   // ======================================================================================
   // Sortable tables (a sweep's results): click a column's name to sort by it, again to reverse.
@@ -314,7 +351,7 @@
     b[0] = Math.min(b[0], x - pad); b[1] = Math.min(b[1], y - pad);
     b[2] = Math.max(b[2], x + pad); b[3] = Math.max(b[3], y + pad);
   }
-  var diag = Math.hypot(g.width, g.height) / 2;
+  var diag = HandoverScene.circumradius(g);
   for (var k = 0; k < N; k++) {
     grow(cols.x[k], cols.y[k], diag);
     for (var i = 1; i <= 4; i++) {

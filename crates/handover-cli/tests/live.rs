@@ -175,6 +175,14 @@ async fn a_scripted_try_hands_over_saves_replays_and_the_server_stops_cleanly() 
     let (scene, _) = until(&mut ws, "scene").await;
     assert_eq!(scene["settings"]["giver"], "receiver-initiated");
     assert!(scene["geometry"]["bases"].as_array().unwrap().len() == 4);
+    // The object's outline, as report.html's scene draws it: fig1's box of width × height.
+    let g = &scene["geometry"];
+    let (a, b) = (
+        0.5 * g["width"].as_f64().unwrap(),
+        0.5 * g["height"].as_f64().unwrap(),
+    );
+    let outline: Vec<[f64; 2]> = serde_json::from_value(g["vertices"].clone()).unwrap();
+    assert_eq!(outline, vec![[a, -b], [a, b], [-a, b], [-a, -b]]);
     send(&mut ws, json!({"type": "skip"})).await;
     let wall = Instant::now();
     let (mut times, mut states) = (Vec::new(), 0);

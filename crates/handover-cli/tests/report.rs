@@ -1,7 +1,8 @@
 //! Tests of `report.html` and the poses figure without a browser: the run's page is written, is
 //! self-contained (no `http:`/`https:`), stays within 3 MB for the default run, and its frames are
 //! at most 10 ms apart and include every event instant of events.csv, with the poses of
-//! trajectory.csv at the recorded instants; `--no-report` and `--no-plots` skip it; a sweep's page
+//! trajectory.csv at the recorded instants, and the object's outline of the scenario (the box,
+//! the wedge, the hexagon); `--no-report` and `--no-plots` skip it; a sweep's page
 //! lists every row of results.csv with a command that re-runs it to the same result.
 #![allow(clippy::unwrap_used)] // helpers of a test file (the lint is allowed in #[test]s)
 
@@ -59,7 +60,7 @@ fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     (header, rows)
 }
 
-fn check_report(preset: &str) {
+fn check_report(preset: &str) -> Value {
     let dir = tempfile::tempdir().unwrap();
     run(dir.path(), &["--preset", preset]);
     let bytes = std::fs::read(dir.path().join("report.html")).unwrap();
@@ -134,6 +135,40 @@ fn check_report(preset: &str) {
         svg.contains("t_0 = 5.500 s") || preset == "one-hand",
         "{preset}"
     );
+    // The scene's geometry: the object's outline as summary.json's scenario gives it (its
+    // `object.vertices`, or the box of its width and height), and its extent.
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    let object = &summary["scenario"]["object"];
+    let vertices: Vec<[f64; 2]> = match object.get("vertices") {
+        Some(v) => serde_json::from_value(v.clone()).unwrap(),
+        None => {
+            let a = 0.5 * object["width"].as_f64().unwrap();
+            let b = 0.5 * object["height"].as_f64().unwrap();
+            vec![[a, -b], [a, b], [-a, b], [-a, -b]]
+        }
+    };
+    let g = &d["geometry"];
+    let drawn: Vec<[f64; 2]> = serde_json::from_value(g["vertices"].clone()).unwrap();
+    assert_eq!(drawn, vertices, "{preset}: the drawn outline");
+    let extent = |k: usize| {
+        let (lo, hi) = vertices
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v[k]), hi.max(v[k]))
+            });
+        hi - lo
+    };
+    for (k, key) in ["width", "height"].into_iter().enumerate() {
+        let shown = g[key].as_f64().unwrap();
+        assert!(
+            (shown - extent(k)).abs() <= 1e-15,
+            "{preset}: {key} {shown} against the outline's extent {}",
+            extent(k)
+        );
+    }
+    d
 }
 
 #[test]
@@ -149,6 +184,18 @@ fn dropped_run_report_has_every_event_instant() {
 #[test]
 fn one_hand_report_is_written() {
     check_report("one-hand");
+}
+
+#[test]
+fn wedge_and_hexagon_reports_draw_their_polygons() {
+    for (preset, count) in [("wedge", 4), ("hexagon", 6)] {
+        let d = check_report(preset);
+        assert_eq!(
+            d["geometry"]["vertices"].as_array().unwrap().len(),
+            count,
+            "{preset}"
+        );
+    }
 }
 
 #[test]

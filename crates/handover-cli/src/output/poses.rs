@@ -3,9 +3,10 @@
 //! times, all to one scale: fingers (links, joints, hemispherical tips, bases), the object, the
 //! contact forces on the object (normal and tangential arrows, 2 mm per N), the friction cones
 //! under Coulomb friction and each contact's mode by colour (the same drawing as `report.html`).
+//! The object is its polygon (`object.vertices`, the box by default) at its pose.
 
 use super::figures::{plot_error, GIVER, RECEIVER};
-use super::scene::{contact_axes, frame_at, frames, Frame};
+use super::scene::{circumradius, contact_axes, frame_at, frames, outline, Frame};
 use super::{write_file, Output, RunRecord};
 use handover::model::FINGERS;
 use handover::scenario::FrictionKind;
@@ -91,7 +92,8 @@ pub fn draw<DB: DrawingBackend>(
         .collect();
     let receiver = scenario.has_receiver();
     let radius = model.fingers[0].tip_radius;
-    let (width, height) = (model.object.width, model.object.height);
+    let shape = &model.object.shape;
+    let reach = circumradius(shape);
     // One view for every panel: everything drawn at the shown instants, padded.
     let mut b = [
         f64::INFINITY,
@@ -106,7 +108,7 @@ pub fn draw<DB: DrawingBackend>(
         b[3] = b[3].max(p[1] + pad);
     };
     for (_, f) in &shown {
-        grow([f.object[0], f.object[1]], 0.5 * width.hypot(height));
+        grow([f.object[0], f.object[1]], reach);
         for i in 0..FINGERS {
             if i >= 2 && !receiver {
                 continue;
@@ -154,23 +156,14 @@ pub fn draw<DB: DrawingBackend>(
         ))
         .map_err(plot_error)?;
         // Object.
-        let (s, c) = f.object[2].sin_cos();
-        let corner =
-            |x: f64, y: f64| px([f.object[0] + c * x - s * y, f.object[1] + s * x + c * y]);
-        let (hw, hh) = (0.5 * width, 0.5 * height);
-        let outline = vec![
-            corner(-hw, -hh),
-            corner(hw, -hh),
-            corner(hw, hh),
-            corner(-hw, hh),
-        ];
+        let corners: Vec<(i32, i32)> = outline(shape, f.object).into_iter().map(px).collect();
         area.draw(&Polygon::new(
-            outline.clone(),
+            corners.clone(),
             RGBColor(201, 201, 201).filled(),
         ))
         .map_err(plot_error)?;
-        let mut closed = outline.clone();
-        closed.push(outline[0]);
+        let mut closed = corners.clone();
+        closed.extend(corners.first().copied());
         area.draw(&PathElement::new(
             closed,
             RGBColor(68, 68, 68).stroke_width(2),
@@ -234,7 +227,7 @@ pub fn draw<DB: DrawingBackend>(
             if !f.modes[i].touching() {
                 continue;
             }
-            let (n, t) = contact_axes(i, f.object[2]);
+            let (n, t) = contact_axes(shape, f.object, tip);
             let p = [tip[0] + radius * n[0], tip[1] + radius * n[1]];
             if coulomb {
                 let (sc, cc) = half_cone.sin_cos();

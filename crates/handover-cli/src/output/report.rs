@@ -246,13 +246,16 @@ pub fn data(run: &RunRecord) -> anyhow::Result<String> {
 }
 
 /// The scene's geometry as `HandoverScene` takes it (report.js), with the cue threshold and
-/// the object's mass.
+/// the object's mass: `vertices` is the object's outline in its body frame (counter-clockwise,
+/// [m], as `object.vertices` or the box of `width` × `height`), `width` and `height` its extent
+/// along x_O and y_O.
 pub fn geometry(scenario: &Scenario, model: &Model) -> serde_json::Value {
     json!({
         "bases": model.fingers.iter().map(|f| [f.base.x, f.base.y]).collect::<Vec<_>>(),
         "tip_radius": model.fingers[0].tip_radius,
         "width": model.object.width,
         "height": model.object.height,
+        "vertices": model.object.shape.vertices().iter().map(|v| [v.x, v.y]).collect::<Vec<_>>(),
         "friction": match scenario.contact.friction {
             FrictionKind::Ideal => "ideal",
             FrictionKind::Coulomb => "coulomb",

@@ -11,9 +11,10 @@
 //! receiver's placement at t_0) on the right side.
 
 use crate::record::{HandRow, Row};
-use handover::model::{Model, FINGERS};
+use handover::model::{Feature, Model, Polygon, FINGERS};
 use handover::sim::{Event, EventKind};
 use handover::state::ContactMode;
+use nalgebra::Vector2;
 
 /// Largest interval between consecutive frames (when the record interval allows it) [s].
 pub const MAX_FRAME_INTERVAL: f64 = 0.01;
@@ -195,15 +196,42 @@ pub fn frame_at(frames: &[Frame], t: f64) -> Option<&Frame> {
     frames.get(k.saturating_sub(1))
 }
 
-/// Unit normal n_ci (inward, into the object) and tangent t_ci = R(π/2) n_ci of finger `i`'s face
-/// at object angle `theta`.
-pub fn contact_axes(finger: usize, theta: f64) -> ([f64; 2], [f64; 2]) {
-    let sign = match handover::model::face_of(finger) {
-        handover::model::Face::Left => 1.0,
-        handover::model::Face::Right => -1.0,
+/// Unit normal n_ci (inward: from the tip centre into the object) and tangent
+/// t_ci = R(π/2) n_ci of a fingertip centred at `tip` against the object `shape` at pose
+/// `object` [x_o m, y_o m, θ_o rad], taken at the feature nearest the tip centre as the contact
+/// takes it: an edge's inward normal while the tip centre is over the edge, the tip centre →
+/// vertex line on a vertex.
+pub fn contact_axes(shape: &Polygon, object: [f64; 3], tip: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+    let (s, c) = object[2].sin_cos();
+    let d = [tip[0] - object[0], tip[1] - object[1]];
+    let local = Vector2::new(c * d[0] + s * d[1], -s * d[0] + c * d[1]);
+    let body = match shape.nearest(&local).0 {
+        Feature::Edge(k) => -shape.normal(k),
+        Feature::Vertex(k) => (shape.vertex(k) - local)
+            .try_normalize(0.0)
+            .unwrap_or_else(|| -shape.normal(shape.previous_edge(k))),
     };
-    let n = [sign * theta.cos(), sign * theta.sin()];
+    let n = [c * body.x - s * body.y, s * body.x + c * body.y];
     (n, [-n[1], n[0]])
+}
+
+/// The object's outline at pose `object` [x_o m, y_o m, θ_o rad]: its vertices in {P} [m].
+pub fn outline(shape: &Polygon, object: [f64; 3]) -> Vec<[f64; 2]> {
+    let (s, c) = object[2].sin_cos();
+    shape
+        .vertices()
+        .iter()
+        .map(|v| [object[0] + c * v.x - s * v.y, object[1] + s * v.x + c * v.y])
+        .collect()
+}
+
+/// The object's circumradius about its centre of mass, max_k |v_k| [m].
+pub fn circumradius(shape: &Polygon) -> f64 {
+    shape
+        .vertices()
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]
@@ -221,12 +249,65 @@ mod tests {
         (sim.model, recorder.rows, recorder.events)
     }
 
-    /// Gap between finger `i`'s tip and its face: |n·(p_t − p_o)| − (l/2 + r) [m].
+    /// Gap between finger `i`'s tip and its face of the box: |n·(p_t − p_o)| − (l/2 + r) [m].
     fn gap(model: &Model, f: &Frame, i: usize) -> f64 {
-        let (n, _) = contact_axes(i, f.object[2]);
+        let theta = f.object[2];
+        let sign = match handover::model::face_of(i) {
+            handover::model::Face::Left => 1.0,
+            handover::model::Face::Right => -1.0,
+        };
+        let n = [sign * theta.cos(), sign * theta.sin()];
         let tip = f.tip(i);
         let d = n[0] * (tip[0] - f.object[0]) + n[1] * (tip[1] - f.object[1]);
         d.abs() - (0.5 * model.object.width + model.fingers[i].tip_radius)
+    }
+
+    #[test]
+    fn contact_axes_follow_the_nearest_edge_or_vertex_of_any_polygon() {
+        let hexagon = Polygon::new(&[
+            [0.01, -0.008],
+            [0.01, 0.008],
+            [0.0, 0.022],
+            [-0.01, 0.008],
+            [-0.01, -0.008],
+            [0.0, -0.022],
+        ])
+        .unwrap();
+        let (r, theta): (f64, f64) = (0.005, 0.3);
+        let pose = [0.02, 0.06, theta];
+        let (s, c) = theta.sin_cos();
+        let world = |v: Vector2<f64>| [pose[0] + c * v.x - s * v.y, pose[1] + s * v.x + c * v.y];
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-12;
+        for k in 0..hexagon.len() {
+            // A tip on edge k, a third of the way along: its inward normal, turned with the object.
+            let on_edge = hexagon.vertex(k)
+                + hexagon.direction(k) * (hexagon.length(k) / 3.0)
+                + hexagon.normal(k) * r;
+            let (n, t) = contact_axes(&hexagon, pose, world(on_edge));
+            let inward = -hexagon.normal(k);
+            assert!(close(
+                n,
+                [c * inward.x - s * inward.y, s * inward.x + c * inward.y]
+            ));
+            assert!(close(t, [-n[1], n[0]]));
+            // A tip beyond vertex k (between its two edges' normals): along the line to the vertex.
+            let out = (hexagon.normal(k) + hexagon.normal(hexagon.previous_edge(k))).normalize();
+            let tip = world(hexagon.vertex(k) + out * r);
+            let (n, _) = contact_axes(&hexagon, pose, tip);
+            let vertex = world(hexagon.vertex(k));
+            assert!(
+                close(n, [(vertex[0] - tip[0]) / r, (vertex[1] - tip[1]) / r]),
+                "{k}"
+            );
+        }
+        // On the box, the faces' normals of fingers 1 (left) and 2 (right).
+        let model = Scenario::default().model();
+        let shape = &model.object.shape;
+        let a = 0.5 * model.object.width + r;
+        let (n, _) = contact_axes(shape, pose, world(Vector2::new(-a, 0.004)));
+        assert!(close(n, [c, s]));
+        let (n, _) = contact_axes(shape, pose, world(Vector2::new(a, -0.004)));
+        assert!(close(n, [-c, -s]));
     }
 
     #[test]
