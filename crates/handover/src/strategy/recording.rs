@@ -266,13 +266,9 @@ fn check_row(r: &RecordingRow) -> Result<(), String> {
     for (k, v) in [r.time, r.load, r.grip_force].into_iter().enumerate() {
         let (name, unit) = COLUMNS[k];
         if !v.is_finite() || (k > 0 && v < 0.0) {
-            let expected = if k == 0 {
-                "a finite number"
-            } else {
-                "a finite number, zero or more"
-            };
+            let bound = if k == 0 { "" } else { ", zero or more" };
             return Err(format!(
-                "{name} = {v}: expected {expected} of {}",
+                "{name} = {v}: expected a finite number of {}{bound}",
                 unit_word(unit)
             ));
         }
