@@ -425,3 +425,60 @@ fn the_motor_lag_is_the_exact_first_order_response_between_instants() {
     }
     assert!(checked > 100, "{checked}");
 }
+
+/// The embedded preset `name`.
+fn preset(name: &str) -> Scenario {
+    toml::from_str(
+        handover::scenario::presets::find(name)
+            .expect("a preset")
+            .text,
+    )
+    .expect("the preset parses")
+}
+
+#[test]
+fn a_1ms_controller_hands_over_the_wedge_and_the_hexagon_with_torques_held() {
+    // The sampled hands on objects whose contacts pass between edges and vertices: the same
+    // outcome as the continuous run, the release on one of the giver's control instants and
+    // within a few periods of the continuous release, torques constant between instants.
+    let period = 1e-3;
+    for name in ["wedge", "hexagon"] {
+        let continuous = preset(name);
+        let (sim0, r0, _) = run(&continuous, None);
+        let mut sc = continuous.clone();
+        sc.controller.period = Some(period);
+        let (sim, r, obs) = run(&sc, Some(2.5e-4));
+        assert_eq!(outcome(&sim0, &r0), Some(Outcome::HandedOver), "{name}");
+        assert_eq!(outcome(&sim, &r), Some(Outcome::HandedOver), "{name}");
+        let (t0, t1) = (release(&sim0), release(&sim));
+        assert!(
+            (t1 - t0).abs() < 3.0 * period,
+            "{name}: release {t1} vs {t0}"
+        );
+        let k = (t1 / period).round();
+        assert!(
+            (t1 - k * period).abs() < 1e-9,
+            "{name}: release {t1} off the grid"
+        );
+        let interval = |t: f64| ((t / period) - 1e-7).ceil() as i64;
+        let mut held = 0;
+        for w in obs.rows.windows(2) {
+            let ((ta, ua, _), (tb, ub, _)) = (&w[0], &w[1]);
+            if *ta > 1e-9 && interval(*ta) == interval(*tb) {
+                held += 1;
+                for i in 0..2 {
+                    assert_eq!(
+                        ua[i],
+                        ub[i],
+                        "{name}: giver finger {} within ({ta}, {tb}]",
+                        i + 1
+                    );
+                }
+            }
+        }
+        assert!(
+            held > 1000,
+            "{name}: {held} recorded pairs within an interval"
+        );
+    }
+}
