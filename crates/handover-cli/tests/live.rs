@@ -31,7 +31,9 @@ fn start_server() -> Server {
     let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
         .args(["live", "--port", "0"])
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        // The server writes nothing to stderr unless something goes wrong (a panic in a try's
+        // task, say): then it reaches the test's output as it happens, and no pipe can fill.
+        .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
     let mut stdout = BufReader::new(child.stdout.take().unwrap());
