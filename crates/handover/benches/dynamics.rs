@@ -6,7 +6,9 @@
 //! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
 //!   pairs of controller updates);
-//! - `grasp/controller_update`: one hand's grasp-controller update (target ≤ 120 ns);
+//! - `grasp/controller_update`: one hand's grasp-controller update with its own kinematics, and
+//!   `grasp/controller_update_from` the law alone on the evaluation's kinematics, as the
+//!   simulation calls it (target ≤ 120 ns);
 //! - `parts/*`: the stages of one evaluation, to see where its time goes;
 //! - `scenario/*`: whole runs without output (the paper's Fig. 1: target ≤ 2.5 ms).
 //!
@@ -56,6 +58,20 @@ fn bench_grasp(c: &mut Criterion) {
     let m = g.state.hand_measurement(Hand::Giver);
     group.bench_function("controller_update", |b| {
         b.iter(|| black_box(&g.hands[0]).update(black_box(&m)))
+    });
+    // The same law as the simulation calls it, on the finger kinematics and gravity terms the
+    // evaluation has already computed (so only the control law itself is timed).
+    let mut e = Evaluation::zeroed();
+    dynamics::state_kinematics_into(&g.model, &g.state, &mut e);
+    let [a, b] = Hand::Giver.fingers();
+    group.bench_function("controller_update_from", |bench| {
+        bench.iter(|| {
+            black_box(&g.hands[0]).update_from(
+                black_box(&m),
+                black_box([&e.kinematics[a], &e.kinematics[b]]),
+                black_box([&e.finger_dynamics[a].gravity, &e.finger_dynamics[b].gravity]),
+            )
+        })
     });
 
     // Both hands and the dynamics: one evaluation of the closed loop's vector field.
