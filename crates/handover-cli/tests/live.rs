@@ -259,7 +259,11 @@ async fn a_scripted_try_hands_over_saves_replays_and_the_server_stops_cleanly() 
         "live {release}, replayed {replayed}"
     );
 
-    // Ctrl-C: the open try is closed (going away), the server says so and exits 0.
+    // Ctrl-C: the open try is closed (going away), the server says so and exits 0, even with
+    // a client that has sent half a request and never sends the rest.
+    let mut half_sent = TcpStream::connect(&address).unwrap();
+    write!(half_sent, "GET / HTTP/1.1\r\nHost: 127.0").unwrap();
+    std::thread::sleep(Duration::from_millis(100));
     let stopped = Command::new("kill")
         .args(["-INT", &server.child.id().to_string()])
         .status()
@@ -282,6 +286,7 @@ async fn a_scripted_try_hands_over_saves_replays_and_the_server_stops_cleanly() 
     let mut rest = String::new();
     server.stdout.read_to_string(&mut rest).unwrap();
     assert!(rest.contains("handover live: stopped"), "{rest}");
+    drop(half_sent);
 }
 
 #[test]

@@ -298,6 +298,23 @@ fn bad_real_hand_keys_are_named_with_their_value_and_expectation() {
         ""
     );
     assert_eq!(messages("[actuation]\ntorque_limit = 0.05\n"), "");
+    // Values that could never finish within the step budget: more control instants, or more
+    // cue samples, than simulation.max_steps (1e6) up to timeline.end (12 s).
+    let m = messages("[controller]\nperiod = 1e-5\n");
+    assert!(
+        m.contains("controller.period = 1e-5") && m.contains("at least 1.2e-5 s"),
+        "{m}"
+    );
+    let m = messages("[receiver]\ncue = \"ramp-relative\"\ncue_window = 1e-4\n");
+    assert!(
+        m.contains("receiver.cue_window = 0.0001") && m.contains("at least 0.000275 s"),
+        "{m}"
+    );
+    assert_eq!(messages("[controller]\nperiod = 2e-5\n"), "");
+    assert_eq!(
+        messages("[receiver]\ncue = \"ramp-relative\"\ncue_window = 0.01\n"),
+        ""
+    );
 }
 
 #[test]

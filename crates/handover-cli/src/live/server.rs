@@ -14,6 +14,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use std::future::Future;
+use std::future::IntoFuture;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::net::TcpListener;
@@ -190,10 +191,23 @@ pub async fn serve(
         shutdown.await;
         let _ = stop.send(true);
     });
-    let mut done = stopped;
-    axum::serve(listener, router)
+    let mut done = stopped.clone();
+    let served = axum::serve(listener, router)
         .with_graceful_shutdown(async move {
             let _ = done.wait_for(|stop| *stop).await;
         })
-        .await
+        .into_future();
+    // A connection that does not close by itself (a request whose headers never end, a page that
+    // never answers the close frame) is dropped SHUTDOWN_GRACE after the stop.
+    let mut late = stopped;
+    tokio::select! {
+        result = served => result,
+        _ = async move {
+            let _ = late.wait_for(|stop| *stop).await;
+            tokio::time::sleep(SHUTDOWN_GRACE).await;
+        } => Ok(()),
+    }
 }
+
+/// How long open connections are given to close after the server is told to stop.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);

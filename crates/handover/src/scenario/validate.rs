@@ -666,6 +666,45 @@ fn finishes(s: &Scenario, r: &mut Report) {
             ),
         );
     }
+    // Every control instant ends a step: more instants than steps can never finish.
+    if let Some(p) = s.controller.period.filter(|&p| valid(p)) {
+        if end / p > sim.max_steps {
+            r.check(
+                "controller.period".into(),
+                p,
+                false,
+                format!(
+                    "a period of at least {} s: every control instant ends a step, and \
+                     simulation.max_steps = {} steps must reach timeline.end = {} s",
+                    short_number(end / sim.max_steps),
+                    short_number(sim.max_steps),
+                    short_number(end)
+                ),
+            );
+        }
+    }
+    // The ramp-relative cue samples the rise every window / DETECTOR_SAMPLES from t_start on,
+    // each sample a time event that ends a step.
+    let rc = &s.receiver;
+    if rc.cue == super::CueSpec::RampRelative && valid(rc.cue_window) {
+        let samples = crate::strategy::cue::DETECTOR_SAMPLES as f64;
+        let loading = (end - s.timeline.transfer_start).max(0.0);
+        if loading * samples / rc.cue_window > sim.max_steps {
+            r.check(
+                "receiver.cue_window".into(),
+                rc.cue_window,
+                false,
+                format!(
+                    "a window of at least {} s: the cue samples the rise {} times a window from \
+                     timeline.transfer_start to timeline.end, within simulation.max_steps = {} \
+                     steps",
+                    short_number(loading * samples / sim.max_steps),
+                    short_number(samples),
+                    short_number(sim.max_steps)
+                ),
+            );
+        }
+    }
     if end / sim.record_interval > sim.max_rows {
         r.check(
             "simulation.record_interval".into(),

@@ -81,6 +81,8 @@ impl Recording {
 
     /// Parses CSV text (see the module documentation); errors name the line.
     pub fn parse(text: &str) -> Result<Self, RecordingError> {
+        // A byte-order mark, as spreadsheet programs write at the start of a UTF-8 CSV.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
             .lines()
             .enumerate()
@@ -351,6 +353,14 @@ mod tests {
         assert_eq!(r.next_time(0.5), Some(1.0));
         assert_eq!(r.next_time(1.0), None);
         assert_eq!(Recording::parse(&r.to_csv()), Ok(r));
+    }
+
+    #[test]
+    fn a_byte_order_mark_before_the_header_is_skipped() {
+        let plain = "t [s],load [kg],grip_force [N]\r\n0,0,0.5\r\n1,0.1,5.5\r\n";
+        let marked = format!("\u{feff}{plain}");
+        assert_eq!(Recording::parse(&marked), Recording::parse(plain));
+        assert!(Recording::parse(plain).is_ok());
     }
 
     #[test]
