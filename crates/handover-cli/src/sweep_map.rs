@@ -56,12 +56,7 @@ fn plot_error<E: std::fmt::Display>(e: E) -> anyhow::Error {
 fn label(text: &str) -> String {
     match text.parse::<f64>() {
         Ok(v) if text.len() > 8 && v.is_finite() && v != 0.0 => {
-            let rounded: f64 = format!("{v:.3e}").parse().unwrap_or(v);
-            if (1e-4..1e7).contains(&rounded.abs()) {
-                format!("{rounded}")
-            } else {
-                format!("{rounded:e}")
-            }
+            handover::scenario::short_number(format!("{v:.3e}").parse().unwrap_or(v))
         }
         _ => text.to_string(),
     }
