@@ -20,21 +20,21 @@ fn stderr(out: &assert_cmd::assert::Assert) -> String {
     String::from_utf8_lossy(&out.get_output().stderr).into_owned()
 }
 
-#[test]
-fn a_receiver_without_grip_finishes_with_a_clear_cause() {
+/// `handover run --no-plots --set SET` into a new directory, which must fail with exit 3:
+/// the directory and the run's stderr.
+fn failed_run(set: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let out = handover()
-        .args([
-            "run",
-            "--no-plots",
-            "--set",
-            "receiver.grip_slope=0",
-            "--out",
-        ])
+        .args(["run", "--no-plots", "--set", set, "--out"])
         .arg(dir.path())
         .assert()
         .code(3);
-    let err = stderr(&out);
+    (dir, stderr(&out))
+}
+
+#[test]
+fn a_receiver_without_grip_finishes_with_a_clear_cause() {
+    let (dir, err) = failed_run("receiver.grip_slope=0");
     assert!(
         err.contains("finger 4 strikes its face") && err.contains("non-negative normal impulses"),
         "{err}"
@@ -67,19 +67,7 @@ fn check_whose_stage_cannot_settle_answers() {
 
 #[test]
 fn a_run_beyond_its_event_budget_exits_3_naming_it_with_its_outputs() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = handover()
-        .args([
-            "run",
-            "--no-plots",
-            "--set",
-            "simulation.max_events=3",
-            "--out",
-        ])
-        .arg(dir.path())
-        .assert()
-        .code(3);
-    let err = stderr(&out);
+    let (dir, err) = failed_run("simulation.max_events=3");
     assert!(err.contains("simulation.max_events = 3"), "{err}");
     assert!(err.contains("at t = "), "{err}");
     let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
