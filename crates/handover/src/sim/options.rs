@@ -76,7 +76,7 @@ impl Default for Options {
             relative_tolerance: 1e-8,
             position_tolerance: 1e-10,
             velocity_tolerance: 1e-8,
-            max_step: 0.0125,
+            max_step: 0.016,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),
