@@ -906,3 +906,85 @@ values = [7]
     assert_eq!(rows.next().unwrap()[1..3], ["4.0", "7"]);
     assert_eq!(rows.next().unwrap()[1..3], ["5.0", "7"]);
 }
+
+/// Writes the sweep `text` into `dir`, runs it without plots into `dir/<out>` and returns its
+/// standard output.
+fn sweep_stdout(dir: &Path, text: &str, out: &str) -> String {
+    let file = write_sweep(dir, text);
+    let o = handover()
+        .arg("sweep")
+        .arg(&file)
+        .arg("--out")
+        .arg(dir.join(out))
+        .arg("--no-plots")
+        .assert()
+        .success();
+    String::from_utf8_lossy(&o.get_output().stdout).to_string()
+}
+
+#[test]
+fn samples_that_differ_only_in_their_receiver_share_the_giver_alone_prefix() {
+    // Two receiver load rates on Fig. 1 (cut to 9 s): both runs go on from the base's run up
+    // to t_0, and each row is what `handover run` gives for that sample on its own.
+    let dir = tempfile::tempdir().unwrap();
+    let rates = r#"
+name = "rates"
+base = { preset = "fig1" }
+[set]
+"timeline.end" = 9.0
+[[vary]]
+key = "receiver.load_rate"
+values = [0.1, 0.3]
+"#;
+    let stdout = sweep_stdout(dir.path(), rates, "rates");
+    let shared =
+        "2 of the runs went on from the base's run up to the receiver's arrival (t_0 = 5.5 s)";
+    assert!(stdout.contains(shared), "{stdout}");
+    let mut rows = csv::Reader::from_path(dir.path().join("rates/results.csv")).unwrap();
+    let header = rows.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for row in rows.records() {
+        let row = row.unwrap();
+        let rate = &row[col("receiver.load_rate")];
+        let alone = dir.path().join(format!("alone-{rate}"));
+        handover()
+            .args([
+                "run",
+                "--preset",
+                "fig1",
+                "--no-plots",
+                "--set",
+                "timeline.end=9.0",
+            ])
+            .arg("--set")
+            .arg(format!("receiver.load_rate={rate}"))
+            .arg("--out")
+            .arg(&alone)
+            .assert()
+            .success();
+        let summary: serde_json::Value =
+            serde_json::from_str(&read(&alone.join("summary.json"))).unwrap();
+        for (column, key) in [
+            ("giver_release_time [s]", "giver_release_time"),
+            ("receiver_cue_time [s]", "receiver_cue_time"),
+            ("end_time [s]", "end_time"),
+            ("steps", "steps"),
+            ("events", "events"),
+        ] {
+            let v: f64 = row[col(column)].parse().unwrap();
+            assert_eq!(
+                v,
+                summary[key].as_f64().unwrap(),
+                "{column} at load rate {rate}"
+            );
+        }
+        assert_eq!(&row[col("outcome")], summary["outcome"].as_str().unwrap());
+    }
+    // A sweep over a key that acts before t_0 shares nothing.
+    let masses = rates
+        .replace("\"rates\"", "\"masses\"")
+        .replace("receiver.load_rate", "object.mass")
+        .replace("[0.1, 0.3]", "[0.07, 0.09]");
+    let stdout = sweep_stdout(dir.path(), &masses, "masses");
+    assert!(!stdout.contains("went on from"), "{stdout}");
+}

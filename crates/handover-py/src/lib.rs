@@ -287,6 +287,13 @@ fn sweep_runs(
         load_scenario(kind, name, text, first.clone())?;
     }
     let base = source(kind, name, text);
+    // The base's run up to the receiver's arrival, simulated once: the runs that differ from it
+    // only in their receiver go on from it (bit for bit the runs they would be).
+    let prefix = load(base.clone(), &[]).ok().and_then(|loaded| {
+        let mut sim = loaded.build().ok()?;
+        sim.options.record_interval = None;
+        handover::sim::Prefix::of(&sim)
+    });
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.unwrap_or(0))
         .build()
@@ -307,6 +314,9 @@ fn sweep_runs(
                     };
                     sim.options.record_interval = None;
                     let start = std::time::Instant::now();
+                    if let Some(forked) = prefix.as_ref().and_then(|p| p.fork(&sim)) {
+                        sim = forked;
+                    }
                     let report = sim.run(&mut handover::sim::NoObserver);
                     let wall = start.elapsed().as_secs_f64();
                     let error = match &report.termination {

@@ -8,12 +8,13 @@ use crate::error::CliError;
 use crate::load::load;
 use anyhow::Context;
 use handover::analysis::{Outcome, RunMetrics};
-use handover::sim::{NoObserver, Termination};
+use handover::sim::{NoObserver, Prefix, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::fs::OpenOptions;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The value as a results column shows it; an integer given for a float key as that float.
@@ -51,7 +52,7 @@ fn cell(v: Option<f64>) -> String {
 }
 
 /// Runs sample `index`: its row of `results.csv` and its wall time.
-fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
+fn run_sample(sweep: &Sweep, index: usize, shared: &SharedPrefix) -> (Vec<String>, f64) {
     let start = Instant::now();
     let mut row = vec![index.to_string()];
     let values = sweep.values(index);
@@ -66,6 +67,10 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
         let loaded = load(sweep.base.clone(), &sets).map_err(|e| e.to_string())?;
         let mut sim = loaded.build().map_err(|e| e.to_string())?;
         sim.options.record_interval = None;
+        if let Some(forked) = shared.prefix.as_ref().and_then(|p| p.fork(&sim)) {
+            sim = forked;
+            shared.used.fetch_add(1, Ordering::Relaxed);
+        }
         let report = sim.run(&mut NoObserver);
         let error = match &report.termination {
             Termination::Failed(e) => loaded.scenario.explain(e),
@@ -103,10 +108,36 @@ fn run_sample(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
     (row, start.elapsed().as_secs_f64())
 }
 
+/// The base scenario's run (with the sweep's fixed `[set]` overrides) up to the receiver's
+/// arrival, simulated once: the samples that differ from it only in their receiver (and end
+/// time) go on from it, bit for bit the runs they
+/// would be ([`Prefix`]).
+struct SharedPrefix {
+    prefix: Option<Prefix>,
+    /// Runs that went on from the prefix.
+    used: AtomicUsize,
+}
+
+impl SharedPrefix {
+    fn of(sweep: &Sweep) -> Self {
+        let prefix = load(sweep.base.clone(), &sweep.fixed_sets())
+            .ok()
+            .and_then(|loaded| {
+                let mut sim = loaded.build().ok()?;
+                sim.options.record_interval = None;
+                Prefix::of(&sim)
+            });
+        SharedPrefix {
+            prefix,
+            used: AtomicUsize::new(0),
+        }
+    }
+}
+
 /// Runs sample `index` of `sweep`: its row of `results.csv` (the sweep's hash last) and its wall
 /// time.
-fn run_row(sweep: &Sweep, index: usize) -> (Vec<String>, f64) {
-    let (mut row, wall) = run_sample(sweep, index);
+fn run_row(sweep: &Sweep, index: usize, shared: &SharedPrefix) -> (Vec<String>, f64) {
+    let (mut row, wall) = run_sample(sweep, index, shared);
     row.push(sweep.hash.clone());
     (row, wall)
 }
@@ -239,6 +270,9 @@ pub struct SweepReport {
     pub wall_time: f64,
     /// The text summary (a whole sweep; a shard's is written by the merge).
     pub summary: Option<String>,
+    /// The base's giver-alone prefix, when runs shared it: its end t_0 [s] and how many runs
+    /// went on from it.
+    pub shared_prefix: Option<(f64, usize)>,
 }
 
 /// Runs the sweep, or one shard of it, streaming rows to `results.csv` (flushed after each
@@ -339,6 +373,7 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
     );
     progress.set_position(done as u64);
     let start = Instant::now();
+    let shared = SharedPrefix::of(sweep);
     let mut next = done;
     while next < owned {
         // A first batch of one run per thread times the runs; then larger batches.
@@ -347,7 +382,7 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
         let rows: Vec<(Vec<String>, f64)> = pool.install(|| {
             (next..end)
                 .into_par_iter()
-                .map(|j| run_row(sweep, shard.sample(j)))
+                .map(|j| run_row(sweep, shard.sample(j), &shared))
                 .collect()
         });
         for (row, wall) in &rows {
@@ -383,5 +418,9 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
         total: sweep.count,
         wall_time: start.elapsed().as_secs_f64(),
         summary,
+        shared_prefix: shared.prefix.as_ref().and_then(|p| {
+            let used = shared.used.load(Ordering::Relaxed);
+            (used > 0).then_some((p.arrival(), used))
+        }),
     })
 }

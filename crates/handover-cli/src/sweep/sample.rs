@@ -319,7 +319,7 @@ impl Sweep {
     }
 
     /// The fixed overrides of every sample, as `--set` arguments.
-    fn fixed_sets(&self) -> Vec<String> {
+    pub fn fixed_sets(&self) -> Vec<String> {
         self.spec
             .set
             .iter()

@@ -17,6 +17,7 @@ use crate::integrate::{dopri5_step, step_factor, Step};
 const RESTART_STEP: f64 = 1e-4;
 
 /// An accepted step.
+#[derive(Debug, Clone, Copy)]
 pub(super) struct Accepted {
     /// The Dormand–Prince step (its dense output, error and last derivative).
     pub step: Step<N>,

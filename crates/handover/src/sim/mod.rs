@@ -25,6 +25,7 @@
 //! variable of the run, and a workspace of derived quantities only.
 
 pub mod event;
+mod fork;
 mod integrate;
 mod locate;
 pub mod options;
@@ -42,6 +43,7 @@ pub use event::{
     component_name, Event, EventKind, NoObserver, Observer, Report, Sample, SimError, SleepChange,
     Stats, Termination,
 };
+pub use fork::Prefix;
 pub use options::{Budgets, Options};
 pub use run_state::{ReceiverSetup, RunState};
 
@@ -75,6 +77,11 @@ pub struct Simulation {
     /// Every mutable variable of the run.
     pub data: RunState,
     workspace: Workspace,
+    /// Where a [`Prefix`] stops: the step that lands here pauses before its resolution [s].
+    pause_at: Option<f64>,
+    /// A step paused before its resolution stage (a [`Prefix`]), finished first by the next
+    /// run.
+    paused: Option<fork::Paused>,
 }
 
 impl Simulation {
@@ -101,6 +108,8 @@ impl Simulation {
             },
             options,
             data,
+            pause_at: None,
+            paused: None,
         }
     }
 
@@ -125,7 +134,15 @@ impl Simulation {
     }
 
     fn run_segment(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
-        self.begin_segment(obs)?;
+        match self.paused.take() {
+            // A prefix: its segment has begun; the step it stopped in is finished first.
+            Some(p) => {
+                if let Some(end) = self.finish_step(&p.step, &p.end, &p.projection, obs)? {
+                    return Ok(end);
+                }
+            }
+            None => self.begin_segment(obs)?,
+        }
         while self.data.state.time < self.options.end_time {
             if let Some(end) = self.step(obs)? {
                 return Ok(end);
@@ -144,10 +161,30 @@ impl Simulation {
         let end = locate::first_event(self, &step)?;
         integrate::advance(self, &step, &end, obs)?;
         let projection = project::onto_constraints(self, &end)?;
-        let changed = resolve::at_step_end(self, &end)?;
-        let changed = sleep::at_step_end(self, &end, changed)? || changed;
-        integrate::restart(self, &step, &end, changed, &projection)?;
-        publish::at_step_end(self, &end, obs)
+        if end.at_time_event && self.pause_at == Some(end.time) {
+            self.paused = Some(fork::Paused {
+                step,
+                end,
+                projection,
+            });
+            return Ok(None);
+        }
+        self.finish_step(&step, &end, &projection, obs)
+    }
+
+    /// The stages of a step after its projection: resolution, sleep, the stepper's restart and
+    /// publication.
+    fn finish_step(
+        &mut self,
+        step: &integrate::Accepted,
+        end: &locate::StepEnd,
+        projection: &project::Projection,
+        obs: &mut dyn Observer,
+    ) -> Result<Option<Termination>, SimError> {
+        let changed = resolve::at_step_end(self, end)?;
+        let changed = sleep::at_step_end(self, end, changed)? || changed;
+        integrate::restart(self, step, end, changed, projection)?;
+        publish::at_step_end(self, end, obs)
     }
 
     /// The start of a run segment: the initial events on a first run; on a resumed one (set

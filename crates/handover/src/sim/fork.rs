@@ -1,0 +1,146 @@
+//! Shared prefixes: runs that differ only in their receiver are the same run until the receiver
+//! arrives at t_0, so a parameter sweep over receiver keys can simulate the giver-alone part
+//! once and continue each sample from it.
+//!
+//! Before t_0 the receiver's fingers are parked and locked, its controller idle and its
+//! strategy waiting: nothing of the receiver enters the dynamics, the step bounds, the guards
+//! or the books. A prefix is run up to the step that lands on t_0 and stopped *inside* that
+//! step, after its projection and before its resolution (the time events at t_0: the
+//! receiver's contact). A fork takes the prefix with the sample's receiver (controller,
+//! strategy, placements) and options, and finishes that step as the sample's own run would.
+//! The forked run is therefore the sample's run, bit for bit: the same events, steps, forces
+//! and outcome (`tests/fork.rs` compares them).
+
+use super::integrate::Accepted;
+use super::locate::StepEnd;
+use super::project::Projection;
+use super::{NoObserver, Options, Simulation};
+use crate::control::HandMode;
+use crate::model::Hand;
+use crate::strategy::ReceiverPhase;
+
+/// A step stopped after its projection, before its resolution stage.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Paused {
+    pub step: Accepted,
+    pub end: StepEnd,
+    pub projection: Projection,
+}
+
+/// The options with the end time left out (it does not act before t_0 as long as it lies
+/// after it).
+fn without_end(mut o: Options) -> Options {
+    o.end_time = 0.0;
+    o
+}
+
+impl Simulation {
+    /// When the receiver arrives (t_0 [s]), if nothing of it can act before then: a continuous
+    /// receiver (not sampled, no policy of one's own), idle, approaching, with no set-point kink
+    /// or strategy time event before its arrival, in a run not yet started that records nothing.
+    fn receiver_arrival(&self) -> Option<f64> {
+        let d = &self.data;
+        let r = d.receiver.as_ref()?;
+        let t = d.state.time;
+        let t0 = r.contact_time;
+        let hand = &d.hands[Hand::Receiver.index()];
+        let quiet = |next: Option<f64>| next.is_none_or(|k| k >= t0);
+        let ok = !d.started
+            && d.stepper.is_none()
+            && t0 > t
+            && t0 < self.options.end_time
+            && self.options.record_interval.is_none()
+            && r.strategy.phase == ReceiverPhase::Approaching
+            && d.samplers[Hand::Receiver.index()].is_none()
+            && d.policies.iter().all(Option::is_none)
+            && hand.mode == HandMode::Idle
+            && hand.held.is_none()
+            && quiet(hand.next_kink(t))
+            && quiet(
+                d.strategy(Hand::Receiver)
+                    .and_then(|s| s.next_time_event(t)),
+            );
+        ok.then_some(t0)
+    }
+
+    /// The instant t_0 up to which this run and `other` are the same run, if they are: neither
+    /// started, recording nothing, the same model, options (the end time aside, both after
+    /// t_0), state, giver (strategy, controller, sampling) and start, and each a receiver that
+    /// cannot act before it arrives at the same t_0. `None` when anything else differs.
+    pub fn shared_prefix_end(&self, other: &Simulation) -> Option<f64> {
+        let t0 = self.receiver_arrival()?;
+        let (a, b) = (&self.data, &other.data);
+        let giver = Hand::Giver.index();
+        let same = other.receiver_arrival() == Some(t0)
+            && self.model == other.model
+            && without_end(self.options) == without_end(other.options)
+            && a.state == b.state
+            && a.quadrature == b.quadrature
+            && a.hands[giver] == b.hands[giver]
+            && a.giver == b.giver
+            && a.samplers[giver] == b.samplers[giver]
+            && a.start_time == b.start_time
+            && a.next_record == b.next_record
+            && a.events.is_empty()
+            && b.events.is_empty();
+        same.then_some(t0)
+    }
+}
+
+/// A run stopped at the receiver's arrival t_0, inside the step that lands there (before the
+/// time events at t_0 apply), from which runs that differ from it only in their receiver go on.
+#[derive(Debug, Clone)]
+pub struct Prefix {
+    /// The run as built, not started.
+    start: Simulation,
+    /// The run stopped at t_0.
+    paused: Simulation,
+    /// t_0 [s].
+    arrival: f64,
+}
+
+impl Prefix {
+    /// `sim` simulated up to its receiver's arrival. `None` when it cannot share a prefix (see
+    /// [`Simulation::shared_prefix_end`]), or ends or fails before t_0, or no step lands there.
+    pub fn of(sim: &Simulation) -> Option<Prefix> {
+        let arrival = sim.receiver_arrival()?;
+        let mut paused = sim.clone();
+        let mut obs = NoObserver;
+        paused.begin_segment(&mut obs).ok()?;
+        paused.pause_at = Some(arrival);
+        while paused.paused.is_none() && paused.data.state.time < arrival {
+            match paused.step(&mut obs) {
+                Ok(None) => {}
+                Ok(Some(_)) | Err(_) => return None,
+            }
+        }
+        paused.pause_at = None;
+        paused.paused.is_some().then_some(Prefix {
+            start: sim.clone(),
+            paused,
+            arrival,
+        })
+    }
+
+    /// The receiver's arrival t_0, where the prefix stops [s].
+    pub fn arrival(&self) -> f64 {
+        self.arrival
+    }
+
+    /// `sample`'s run continued from this prefix, when the two share it
+    /// ([`Simulation::shared_prefix_end`] is t_0): the prefix's state with `sample`'s receiver
+    /// (controller, strategy and placements) and options. Running it finishes the step at t_0
+    /// and goes on to `sample`'s end, as `sample`'s own run would.
+    pub fn fork(&self, sample: &Simulation) -> Option<Simulation> {
+        if self.start.shared_prefix_end(sample) != Some(self.arrival) {
+            return None;
+        }
+        let mut sim = self.paused.clone();
+        let receiver = Hand::Receiver.index();
+        sim.options = sample.options;
+        sim.workspace.tolerance = sample.options.tolerance();
+        sim.data.hands[receiver] = sample.data.hands[receiver];
+        sim.data.receiver = sample.data.receiver.clone();
+        Some(sim)
+    }
+}

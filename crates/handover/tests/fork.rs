@@ -1,0 +1,90 @@
+//! Shared prefixes (`sim::Prefix`): a run continued from the giver-alone prefix of another run
+//! that differs from it only in its receiver is that run, bit for bit.
+
+use handover::analysis::metrics::RunMetrics;
+use handover::scenario::load::{load, Origin, Source};
+use handover::sim::{NoObserver, Prefix, Report, Simulation};
+
+/// The default scenario with `sets` (dotted-key overrides), built to record nothing.
+fn built(sets: &[&str]) -> Simulation {
+    let source = Source {
+        origin: Origin::Default,
+        text: String::new(),
+    };
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let loaded = load(source, &sets).expect("the overrides load");
+    let mut sim = loaded.scenario.build().expect("the scenario builds");
+    sim.options.record_interval = None;
+    sim
+}
+
+fn run(mut sim: Simulation) -> (Simulation, Report) {
+    let report = sim.run(&mut NoObserver);
+    (sim, report)
+}
+
+/// Everything a run's outputs are made of, compared exactly.
+fn assert_same_run(a: &(Simulation, Report), b: &(Simulation, Report), what: &str) {
+    assert_eq!(
+        a.1, b.1,
+        "{what}: report (termination, times, stats, events)"
+    );
+    assert_eq!(a.0.data.state, b.0.data.state, "{what}: final state");
+    assert_eq!(
+        a.0.quadrature(),
+        b.0.quadrature(),
+        "{what}: energy quadratures"
+    );
+    let (ma, mb) = (RunMetrics::of(&a.0, &a.1), RunMetrics::of(&b.0, &b.1));
+    assert_eq!(format!("{ma:?}"), format!("{mb:?}"), "{what}: metrics");
+}
+
+#[test]
+fn runs_that_differ_in_their_receiver_continue_from_one_prefix_bit_for_bit() {
+    let base = built(&[]);
+    let prefix = Prefix::of(&base).expect("the default run has a shared prefix");
+    assert_eq!(prefix.arrival(), 5.5, "t_0 of the paper's Fig. 1");
+    let variants: [&[&str]; 6] = [
+        &[],
+        &["receiver.load_rate=0.3"],
+        &["receiver.cue=\"ramp-relative\""],
+        &["receiver.behaviour=\"hesitant\""],
+        &["receiver.grip_force=3.0", "receiver.cue_threshold=0.002"],
+        &["timeline.end=9.0"],
+    ];
+    for sets in variants {
+        let sample = built(sets);
+        let what = format!("{sets:?}");
+        assert_eq!(base.shared_prefix_end(&sample), Some(5.5), "{what}");
+        let forked = prefix.fork(&sample).expect("the sample shares the prefix");
+        let a = run(sample);
+        let b = run(forked);
+        assert!(
+            a.1.stats.steps > 1000 || a.1.end_time < 12.0,
+            "{what}: a whole run"
+        );
+        assert_same_run(&a, &b, &what);
+    }
+}
+
+#[test]
+fn runs_that_differ_before_the_receiver_arrives_share_no_prefix() {
+    let base = built(&[]);
+    let prefix = Prefix::of(&base).expect("the default run has a shared prefix");
+    for sets in [
+        &["object.mass=0.1"][..],
+        &["giver.grip_force=5.0"],
+        &["timeline.receiver_contact=6.0"],
+        &["simulation.relative_tolerance=1e-9"],
+        &["contact.friction=\"coulomb\""],
+    ] {
+        let sample = built(sets);
+        assert_eq!(base.shared_prefix_end(&sample), None, "{sets:?}");
+        assert!(prefix.fork(&sample).is_none(), "{sets:?}");
+    }
+    // A run that records, or has a sampled receiver, has no prefix to share.
+    let mut recording = built(&[]);
+    recording.options.record_interval = Some(1e-3);
+    assert!(Prefix::of(&recording).is_none());
+    assert!(Prefix::of(&built(&["controller.period=0.001"])).is_none());
+}
