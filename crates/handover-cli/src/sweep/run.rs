@@ -257,6 +257,9 @@ pub struct SweepOptions {
     pub shard: Shard,
 }
 
+/// Wall time a batch of runs in flight is sized to take, after the first [s].
+const BATCH_WALL: f64 = 0.25;
+
 /// What a finished sweep (or shard) reports.
 #[derive(Debug, Clone)]
 pub struct SweepReport {
@@ -375,9 +378,11 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
     let start = Instant::now();
     let shared = SharedPrefix::of(sweep);
     let mut next = done;
+    // A first batch of one run per thread times the runs; then batches of about BATCH_WALL
+    // seconds (at least four runs per thread), so that threads seldom wait for the last run of
+    // a batch while an interruption still loses little.
+    let mut batch = threads;
     while next < owned {
-        // A first batch of one run per thread times the runs; then larger batches.
-        let batch = if next == done { threads } else { 4 * threads };
         let end = (next + batch).min(owned);
         let rows: Vec<(Vec<String>, f64)> = pool.install(|| {
             (next..end)
@@ -393,6 +398,7 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
         timing.flush().context("flush timings.csv")?;
         if next == done && end < owned {
             let per_run = start.elapsed().as_secs_f64() / (end - next) as f64;
+            batch = ((BATCH_WALL / per_run.max(1e-9)) as usize).clamp(4 * threads, 256 * threads);
             progress.suspend(|| {
                 eprintln!(
                     "estimated {} for the {} runs left (from the first {})",
