@@ -81,8 +81,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
     // The outputs of an earlier run (a summary left there would make this run's partial
-    // outputs look complete).
-    crate::output::remove_earlier_outputs(&dir)?;
+    // outputs look complete), deleted while the run goes on.
+    let earlier = crate::output::remove_earlier_outputs(&dir)?;
     let progress = progress_bar(scenario.timeline.end);
     // trajectory.csv is formatted and written while the simulation runs; the rows are kept for
     // the plots and the report only.
@@ -106,6 +106,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let writing = Instant::now();
     let written = write_outputs(&dir, &files, &record);
     let writing = writing.elapsed().as_secs_f64();
+    earlier.finish();
     let plots = written
         .written
         .iter()

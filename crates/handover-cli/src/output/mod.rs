@@ -12,7 +12,7 @@ pub mod scene;
 mod summary_json;
 mod trajectory_csv;
 
-pub use clean::{output_names, remove_earlier_outputs};
+pub use clean::{output_names, remove_earlier_outputs, EarlierOutputs};
 pub use events_csv::{event_detail, event_kind, EventsCsv, EVENTS_HEADER};
 pub use figures::Figure;
 pub use plot_png::PlotPng;
@@ -174,14 +174,27 @@ fn write_isolated(dir: &Path, output: &dyn Output, run: &RunRecord) -> Result<()
 /// panic inside a plotting library) is reported on stderr and costs none of the others. Then
 /// writes `summary.json` last, with the failures in its `failed_outputs`, so that the
 /// summary, the event log and the trajectory are written whatever happens to the plots.
+/// (The summary every output succeeding would have is written to disk, under its temporary
+/// name, alongside them, and given its name once they all have theirs; if one failed, it is
+/// written again with the failure.)
 pub fn write_outputs(dir: &Path, files: &[Box<dyn Output>], run: &RunRecord) -> WrittenOutputs {
     let mut report = WrittenOutputs::default();
+    let summary = SummaryJson::default();
+    let early = temporary_path(dir, &summary.file_name());
     // Written in parallel (the plots, the page and the trajectory take about as long), reported
     // in order.
-    let results: Vec<_> = files
-        .par_iter()
-        .map(|output| write_isolated(dir, output.as_ref(), run))
-        .collect();
+    let (results, written_early) = rayon::join(
+        || {
+            files
+                .par_iter()
+                .map(|output| write_isolated(dir, output.as_ref(), run))
+                .collect::<Vec<_>>()
+        },
+        || {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| summary.write(run, &early)))
+                .is_ok_and(|r| r.is_ok())
+        },
+    );
     for (output, result) in files.iter().zip(results) {
         match result {
             Ok(()) => report.written.push(output.file_name()),
@@ -191,6 +204,14 @@ pub fn write_outputs(dir: &Path, files: &[Box<dyn Output>], run: &RunRecord) -> 
             }
         }
     }
+    if written_early
+        && report.failed.is_empty()
+        && std::fs::rename(&early, dir.join(summary.file_name())).is_ok()
+    {
+        report.written.push(summary.file_name());
+        return report;
+    }
+    let _ = std::fs::remove_file(&early);
     let summary = SummaryJson {
         failed_outputs: report.failed.clone(),
     };

@@ -66,67 +66,149 @@ pub fn trajectory_header() -> Vec<String> {
     h
 }
 
-/// Appends one row to `line` as a CSV record (no field needs quoting: floats and mode names),
-/// each float formatted by [`float_field`] into the reused `buffer`: no allocation per field
-/// or per row.
-fn push_row(line: &mut Vec<u8>, buffer: &mut FloatBuffer, r: &Row) {
-    line.reserve(ROW_BYTES);
-    // The first field (the time) without a comma, every other one after one.
-    line.extend_from_slice(float_field(buffer, Some(r.time)).as_bytes());
-    let mut float = |line: &mut Vec<u8>, v: Option<f64>| {
-        line.push(b',');
-        line.extend_from_slice(float_field(buffer, v).as_bytes());
-    };
-    for &v in r.object.iter().chain(&r.object_velocity) {
-        float(line, Some(v));
-    }
-    for q in r.joint_angles.iter().chain(&r.joint_rates) {
-        for &v in q {
-            float(line, Some(v));
-        }
-    }
-    for k in 0..2 {
-        for p in &r.tips {
-            float(line, Some(p[k]));
-        }
-    }
-    for k in 0..2 {
-        for p in &r.tip_velocities {
-            float(line, Some(p[k]));
-        }
-    }
-    for &v in r.normal_force.iter().chain(&r.tangential_force) {
-        float(line, Some(v));
-    }
-    for a in &r.force_angle {
-        float(line, a.map(f64::to_degrees));
-    }
-    for &y in &r.contact_height {
-        float(line, y);
-    }
-    for m in &r.modes {
-        line.extend_from_slice(b",");
-        line.extend_from_slice(m.name().as_bytes());
-    }
-    for h in &r.hands {
-        float(line, h.mass_estimate);
-        float(line, h.load);
-        float(line, h.grip_force);
-    }
-    for h in &r.hands {
-        for &n in &h.tangential_estimates {
-            float(line, n);
-        }
-    }
-    for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
-        float(line, Some(v));
-    }
-    line.push(b'\n');
+/// Fields of a row of `trajectory.csv`.
+const COLUMNS: usize = 81;
+
+/// Room for one field in a row being formatted: its comma and at most 24 bytes of float text
+/// (a mode name is shorter), rounded up so that a field is always copied whole.
+const SLOT: usize = 32;
+
+/// Room for one row being formatted: a slot per field and the line end.
+const ROW_ROOM: usize = COLUMNS * SLOT + 1;
+
+/// What a column last held: no value yet (a NaN pattern, never a finite value's bits).
+const UNSET: u64 = 0x7ff8_0000_0000_0001;
+/// What a column last held: an empty field (another NaN pattern).
+const EMPTY: u64 = u64::MAX;
+
+/// Formats rows of `trajectory.csv` as CSV records (no field needs quoting: floats and mode
+/// names), each float by [`float_field`] into a reused buffer: no allocation per field or per
+/// row. Each column's last value is remembered with its text, so that a field equal bit for bit
+/// to the one above it (a locked finger's angles, a set point held constant, the zero force of
+/// a separated contact, an empty field) is copied rather than formatted again: the same text.
+struct RowFormatter {
+    buffer: FloatBuffer,
+    /// Per column: the bits of its last value ([`UNSET`], [`EMPTY`] or a finite value's).
+    last: [u64; COLUMNS],
+    /// Per column: its last field, with the comma before it (none for the first column).
+    text: [[u8; SLOT]; COLUMNS],
+    /// Per column: the length of its last field in `text`.
+    len: [usize; COLUMNS],
 }
 
-/// Room reserved for a row: its 81 fields (floats of at most 24 bytes, mode names shorter),
-/// each with its comma, and the line end.
-const ROW_BYTES: usize = 81 * 25 + 1;
+/// A row being written into a formatter's output: the output and the position in it.
+struct Line<'a> {
+    out: &'a mut [u8],
+    at: usize,
+    column: usize,
+}
+
+impl RowFormatter {
+    fn new() -> Self {
+        RowFormatter {
+            buffer: FloatBuffer::new(),
+            last: [UNSET; COLUMNS],
+            text: [[0; SLOT]; COLUMNS],
+            len: [0; COLUMNS],
+        }
+    }
+
+    /// Appends the records of `rows` to `out` from position `at` (`out` grown as needed, never
+    /// shrunk: bytes past the returned end are left over from earlier use) and returns where
+    /// they end.
+    fn format(&mut self, rows: &[Row], out: &mut Vec<u8>, mut at: usize) -> usize {
+        for r in rows {
+            if out.len() < at + ROW_ROOM {
+                out.resize((at + ROW_ROOM).max(2 * out.len()), 0);
+            }
+            at = self.row(r, out, at);
+        }
+        at
+    }
+
+    /// Writes one float field (empty for `None`) in the next column.
+    fn float(&mut self, line: &mut Line, value: Option<f64>) {
+        let c = line.column;
+        let bits = match value {
+            Some(v) if v.is_finite() => v.to_bits(),
+            _ => EMPTY,
+        };
+        if self.last[c] != bits {
+            self.last[c] = bits;
+            let comma = usize::from(c != 0);
+            let text = float_field(&mut self.buffer, value).as_bytes();
+            let slot = &mut self.text[c];
+            slot[0] = b',';
+            slot[comma..comma + text.len()].copy_from_slice(text);
+            self.len[c] = comma + text.len();
+        }
+        line.out[line.at..line.at + SLOT].copy_from_slice(&self.text[c]);
+        line.at += self.len[c];
+        line.column += 1;
+    }
+
+    /// Writes one text field (a mode name, shorter than a slot) in the next column.
+    fn name(line: &mut Line, name: &str) {
+        let text = name.as_bytes();
+        line.out[line.at] = b',';
+        line.out[line.at + 1..line.at + 1 + text.len()].copy_from_slice(text);
+        line.at += 1 + text.len();
+        line.column += 1;
+    }
+
+    /// Writes the record of `r` at `at` (with [`ROW_ROOM`] bytes of room there) and returns
+    /// where it ends.
+    fn row(&mut self, r: &Row, out: &mut [u8], at: usize) -> usize {
+        let line = &mut Line { out, at, column: 0 };
+        self.float(line, Some(r.time));
+        for &v in r.object.iter().chain(&r.object_velocity) {
+            self.float(line, Some(v));
+        }
+        for q in r.joint_angles.iter().chain(&r.joint_rates) {
+            for &v in q {
+                self.float(line, Some(v));
+            }
+        }
+        for k in 0..2 {
+            for p in &r.tips {
+                self.float(line, Some(p[k]));
+            }
+        }
+        for k in 0..2 {
+            for p in &r.tip_velocities {
+                self.float(line, Some(p[k]));
+            }
+        }
+        for &v in r.normal_force.iter().chain(&r.tangential_force) {
+            self.float(line, Some(v));
+        }
+        for a in &r.force_angle {
+            self.float(line, a.map(f64::to_degrees));
+        }
+        for &y in &r.contact_height {
+            self.float(line, y);
+        }
+        for m in &r.modes {
+            Self::name(line, m.name());
+        }
+        for h in &r.hands {
+            self.float(line, h.mass_estimate);
+            self.float(line, h.load);
+            self.float(line, h.grip_force);
+        }
+        for h in &r.hands {
+            for &n in &h.tangential_estimates {
+                self.float(line, n);
+            }
+        }
+        for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
+            self.float(line, Some(v));
+        }
+        debug_assert_eq!(line.column, COLUMNS);
+        line.out[line.at] = b'\n';
+        line.at + 1
+    }
+}
 
 /// Rows formatted by one task (about 170 kB of text).
 const CHUNK_ROWS: usize = 128;
@@ -136,11 +218,9 @@ const WINDOW_ROWS: usize = 32 * CHUNK_ROWS;
 
 /// The CSV records of `rows`, one line each.
 fn format_rows(rows: &[Row]) -> Vec<u8> {
-    let mut text = Vec::with_capacity(rows.len() * 1536);
-    let mut buffer = FloatBuffer::new();
-    for r in rows {
-        push_row(&mut text, &mut buffer, r);
-    }
+    let mut text = Vec::new();
+    let end = RowFormatter::new().format(rows, &mut text, 0);
+    text.truncate(end);
     text
 }
 
@@ -154,6 +234,62 @@ fn write_header(w: &mut impl Write) -> anyhow::Result<()> {
 
 /// Chunks of rows the simulation may run ahead of the thread writing them.
 const STREAM_CHUNKS: usize = 16;
+
+/// Bytes written to the trajectory between two requests to flush it to disk in the background.
+const EARLY_SYNC_BYTES: usize = 2 << 20;
+
+/// Flushes a file being written to disk in the background, every [`EARLY_SYNC_BYTES`], so that
+/// the disk writes it while the run goes on and the final flush ([`write_file`]) has little
+/// left to wait for. A background flush that fails is left to that final flush to report.
+struct EarlySync {
+    since: usize,
+    requests: Option<mpsc::SyncSender<()>>,
+    syncer: Option<JoinHandle<()>>,
+}
+
+impl EarlySync {
+    fn start(file: &std::fs::File) -> anyhow::Result<Self> {
+        let file = file.try_clone()?;
+        // One request waiting at most: a request made while the disk is busy is one flush.
+        let (requests, pending) = mpsc::sync_channel::<()>(1);
+        let syncer = std::thread::spawn(move || {
+            for () in pending {
+                let _ = file.sync_data();
+            }
+        });
+        Ok(EarlySync {
+            since: 0,
+            requests: Some(requests),
+            syncer: Some(syncer),
+        })
+    }
+
+    /// Counts `bytes` handed to the file (not buffered: the text of whole chunks is written
+    /// straight through the writer's buffer).
+    fn wrote(&mut self, bytes: usize) {
+        self.since += bytes;
+        if self.since >= EARLY_SYNC_BYTES {
+            self.since = 0;
+            if let Some(requests) = &self.requests {
+                let _ = requests.try_send(());
+            }
+        }
+    }
+
+    /// Waits for the background flush under way, if any.
+    fn finish(&mut self) {
+        self.requests = None;
+        if let Some(syncer) = self.syncer.take() {
+            let _ = syncer.join();
+        }
+    }
+}
+
+impl Drop for EarlySync {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
 
 /// `trajectory.csv` written while the run goes on: the recorded rows are handed over a chunk at
 /// a time to a thread of their own, which formats them and writes them to the file's temporary
@@ -177,9 +313,15 @@ impl TrajectoryStream {
         let writer = std::thread::spawn(move || {
             write_file(&target, |w| {
                 write_header(w)?;
+                let mut early = EarlySync::start(w.get_ref())?;
+                let mut formatter = RowFormatter::new();
+                let mut text = Vec::new();
                 for rows in receiver {
-                    w.write_all(&format_rows(&rows))?;
+                    let end = formatter.format(&rows, &mut text, 0);
+                    w.write_all(&text[..end])?;
+                    early.wrote(end);
                 }
+                early.finish();
                 Ok(())
             })
         });
@@ -344,6 +486,7 @@ mod tests {
     #[test]
     fn header_starts_as_documented_and_has_unique_names() {
         let h = trajectory_header();
+        assert_eq!(h.len(), COLUMNS);
         assert_eq!(
             &h[..4],
             [
