@@ -69,8 +69,14 @@ pub fn trajectory_header() -> Vec<String> {
 /// Fields of a row of `trajectory.csv`.
 const COLUMNS: usize = 81;
 
+/// Float fields of a row: all but the four contact modes.
+const FLOATS: usize = COLUMNS - FINGERS;
+
+/// Float fields before the contact modes.
+const FLOATS_BEFORE_MODES: usize = 63;
+
 /// Room for one field in a row being formatted: its comma and at most 24 bytes of float text
-/// (a mode name is shorter), rounded up so that a field is always copied whole.
+/// (a mode name is shorter), rounded up so that a remembered field is copied whole.
 const SLOT: usize = 32;
 
 /// Room for one row being formatted: a slot per field and the line end.
@@ -78,38 +84,94 @@ const ROW_ROOM: usize = COLUMNS * SLOT + 1;
 
 /// What a column last held: no value yet (a NaN pattern, never a finite value's bits).
 const UNSET: u64 = 0x7ff8_0000_0000_0001;
-/// What a column last held: an empty field (another NaN pattern).
+/// An empty field (another NaN pattern): a quantity that does not exist, or is not finite.
 const EMPTY: u64 = u64::MAX;
+
+/// The bits of a field's value, [`EMPTY`] where [`float_field`] writes an empty field.
+fn key(value: Option<f64>) -> u64 {
+    match value {
+        Some(v) if v.is_finite() => v.to_bits(),
+        _ => EMPTY,
+    }
+}
+
+/// The float fields of `r` in column order (as [`key`]s), the contact modes left out.
+fn keys(r: &Row) -> [u64; FLOATS] {
+    let mut k = [EMPTY; FLOATS];
+    let mut n = 0;
+    let mut put = |v: Option<f64>| {
+        k[n] = key(v);
+        n += 1;
+    };
+    put(Some(r.time));
+    for &v in r.object.iter().chain(&r.object_velocity) {
+        put(Some(v));
+    }
+    for q in r.joint_angles.iter().chain(&r.joint_rates) {
+        for &v in q {
+            put(Some(v));
+        }
+    }
+    for k in 0..2 {
+        for p in &r.tips {
+            put(Some(p[k]));
+        }
+    }
+    for k in 0..2 {
+        for p in &r.tip_velocities {
+            put(Some(p[k]));
+        }
+    }
+    for &v in r.normal_force.iter().chain(&r.tangential_force) {
+        put(Some(v));
+    }
+    for a in &r.force_angle {
+        put(a.map(f64::to_degrees));
+    }
+    for &y in &r.contact_height {
+        put(y);
+    }
+    // (The contact modes come here, after FLOATS_BEFORE_MODES floats.)
+    for h in &r.hands {
+        put(h.mass_estimate);
+        put(h.load);
+        put(h.grip_force);
+    }
+    for h in &r.hands {
+        for &e in &h.tangential_estimates {
+            put(e);
+        }
+    }
+    for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
+        put(Some(v));
+    }
+    debug_assert_eq!(n, FLOATS);
+    k
+}
 
 /// Formats rows of `trajectory.csv` as CSV records (no field needs quoting: floats and mode
 /// names), each float by [`float_field`] into a reused buffer: no allocation per field or per
-/// row. Each column's last value is remembered with its text, so that a field equal bit for bit
-/// to the one above it (a locked finger's angles, a set point held constant, the zero force of
-/// a separated contact, an empty field) is copied rather than formatted again: the same text.
+/// row. Each float column's last value is remembered with its text, so that a field equal bit
+/// for bit to the one above it (a locked finger's angles, a set point held constant, the zero
+/// force of a separated contact, an empty field) is copied rather than formatted again: the
+/// same text.
 struct RowFormatter {
     buffer: FloatBuffer,
-    /// Per column: the bits of its last value ([`UNSET`], [`EMPTY`] or a finite value's).
-    last: [u64; COLUMNS],
-    /// Per column: its last field, with the comma before it (none for the first column).
-    text: [[u8; SLOT]; COLUMNS],
-    /// Per column: the length of its last field in `text`.
-    len: [usize; COLUMNS],
-}
-
-/// A row being written into a formatter's output: the output and the position in it.
-struct Line<'a> {
-    out: &'a mut [u8],
-    at: usize,
-    column: usize,
+    /// Per float column: the [`key`] of its last value, or [`UNSET`].
+    last: [u64; FLOATS],
+    /// Per float column: its last field, with the comma before it (none for the first column).
+    text: [[u8; SLOT]; FLOATS],
+    /// Per float column: the length of its last field in `text`.
+    len: [usize; FLOATS],
 }
 
 impl RowFormatter {
     fn new() -> Self {
         RowFormatter {
             buffer: FloatBuffer::new(),
-            last: [UNSET; COLUMNS],
-            text: [[0; SLOT]; COLUMNS],
-            len: [0; COLUMNS],
+            last: [UNSET; FLOATS],
+            text: [[0; SLOT]; FLOATS],
+            len: [0; FLOATS],
         }
     }
 
@@ -121,92 +183,52 @@ impl RowFormatter {
             if out.len() < at + ROW_ROOM {
                 out.resize((at + ROW_ROOM).max(2 * out.len()), 0);
             }
-            at = self.row(r, out, at);
+            at = self.row(r, &mut out[at..at + ROW_ROOM]) + at;
         }
         at
     }
 
-    /// Writes one float field (empty for `None`) in the next column.
-    fn float(&mut self, line: &mut Line, value: Option<f64>) {
-        let c = line.column;
-        let bits = match value {
-            Some(v) if v.is_finite() => v.to_bits(),
-            _ => EMPTY,
-        };
-        if self.last[c] != bits {
-            self.last[c] = bits;
-            let comma = usize::from(c != 0);
-            let text = float_field(&mut self.buffer, value).as_bytes();
-            let slot = &mut self.text[c];
-            slot[0] = b',';
-            slot[comma..comma + text.len()].copy_from_slice(text);
-            self.len[c] = comma + text.len();
+    /// Writes float column `c` (its [`key`] `key`) at `at` in `out` and returns where it ends.
+    /// (A new text goes to the output and to the column's slot, neither read back at once.)
+    #[inline(always)]
+    fn float(&mut self, c: usize, key: u64, out: &mut [u8], at: usize) -> usize {
+        if self.last[c] == key {
+            out[at..at + SLOT].copy_from_slice(&self.text[c]);
+            return at + self.len[c];
         }
-        line.out[line.at..line.at + SLOT].copy_from_slice(&self.text[c]);
-        line.at += self.len[c];
-        line.column += 1;
+        self.last[c] = key;
+        let comma = usize::from(c != 0);
+        let value = (key != EMPTY).then(|| f64::from_bits(key));
+        let text = float_field(&mut self.buffer, value).as_bytes();
+        let end = comma + text.len();
+        out[at] = b',';
+        out[at + comma..at + end].copy_from_slice(text);
+        let slot = &mut self.text[c];
+        slot[0] = b',';
+        slot[comma..end].copy_from_slice(text);
+        self.len[c] = end;
+        at + end
     }
 
-    /// Writes one text field (a mode name, shorter than a slot) in the next column.
-    fn name(line: &mut Line, name: &str) {
-        let text = name.as_bytes();
-        line.out[line.at] = b',';
-        line.out[line.at + 1..line.at + 1 + text.len()].copy_from_slice(text);
-        line.at += 1 + text.len();
-        line.column += 1;
-    }
-
-    /// Writes the record of `r` at `at` (with [`ROW_ROOM`] bytes of room there) and returns
-    /// where it ends.
-    fn row(&mut self, r: &Row, out: &mut [u8], at: usize) -> usize {
-        let line = &mut Line { out, at, column: 0 };
-        self.float(line, Some(r.time));
-        for &v in r.object.iter().chain(&r.object_velocity) {
-            self.float(line, Some(v));
-        }
-        for q in r.joint_angles.iter().chain(&r.joint_rates) {
-            for &v in q {
-                self.float(line, Some(v));
-            }
-        }
-        for k in 0..2 {
-            for p in &r.tips {
-                self.float(line, Some(p[k]));
-            }
-        }
-        for k in 0..2 {
-            for p in &r.tip_velocities {
-                self.float(line, Some(p[k]));
-            }
-        }
-        for &v in r.normal_force.iter().chain(&r.tangential_force) {
-            self.float(line, Some(v));
-        }
-        for a in &r.force_angle {
-            self.float(line, a.map(f64::to_degrees));
-        }
-        for &y in &r.contact_height {
-            self.float(line, y);
+    /// Writes the record of `r` at the start of `out` ([`ROW_ROOM`] bytes) and returns its
+    /// length.
+    fn row(&mut self, r: &Row, out: &mut [u8]) -> usize {
+        let keys = keys(r);
+        let mut at = 0;
+        for (c, &key) in keys.iter().enumerate().take(FLOATS_BEFORE_MODES) {
+            at = self.float(c, key, out, at);
         }
         for m in &r.modes {
-            Self::name(line, m.name());
+            let name = m.name().as_bytes();
+            out[at] = b',';
+            out[at + 1..at + 1 + name.len()].copy_from_slice(name);
+            at += 1 + name.len();
         }
-        for h in &r.hands {
-            self.float(line, h.mass_estimate);
-            self.float(line, h.load);
-            self.float(line, h.grip_force);
+        for (c, &key) in keys.iter().enumerate().skip(FLOATS_BEFORE_MODES) {
+            at = self.float(c, key, out, at);
         }
-        for h in &r.hands {
-            for &n in &h.tangential_estimates {
-                self.float(line, n);
-            }
-        }
-        for v in [r.lyapunov, r.actuator_work, r.friction_loss, r.damping_loss] {
-            self.float(line, Some(v));
-        }
-        debug_assert_eq!(line.column, COLUMNS);
-        line.out[line.at] = b'\n';
-        line.at + 1
+        out[at] = b'\n';
+        at + 1
     }
 }
 
