@@ -118,6 +118,8 @@ pub struct Recorder {
     /// more than the trajectory keeps none).
     keep_rows: bool,
     progress: ProgressBar,
+    /// Whether `progress` is drawn (a hidden bar is not moved).
+    drawn: bool,
 }
 
 impl Recorder {
@@ -128,6 +130,7 @@ impl Recorder {
             events: Vec::new(),
             trajectory: None,
             keep_rows: true,
+            drawn: !progress.is_hidden(),
             progress,
         }
     }
@@ -145,15 +148,19 @@ impl Recorder {
 
 impl Observer for Recorder {
     fn sample(&mut self, sample: &Sample) {
-        let row = Row::of(sample);
-        if let Some(stream) = &mut self.trajectory {
-            stream.push(&row);
+        match (&mut self.trajectory, self.keep_rows) {
+            (Some(stream), false) => stream.push_with(|| Row::of(sample)),
+            (Some(stream), true) => {
+                let row = Row::of(sample);
+                stream.push(&row);
+                self.rows.push(row);
+            }
+            (None, _) => self.rows.push(Row::of(sample)),
         }
-        if self.keep_rows {
-            self.rows.push(row);
+        if self.drawn {
+            self.progress
+                .set_position((sample.state.time * 1e3).max(0.0) as u64);
         }
-        self.progress
-            .set_position((sample.state.time * 1e3).max(0.0) as u64);
     }
 
     fn event(&mut self, event: &Event) {

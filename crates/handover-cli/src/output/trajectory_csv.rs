@@ -357,7 +357,12 @@ impl TrajectoryStream {
 
     /// Appends a recorded row.
     pub fn push(&mut self, row: &Row) {
-        self.pending.push(*row);
+        self.push_with(|| *row);
+    }
+
+    /// Appends the row `row` makes (built where it is kept).
+    pub fn push_with(&mut self, row: impl FnOnce() -> Row) {
+        self.pending.push(row());
         if self.pending.len() >= CHUNK_ROWS {
             self.send();
         }
