@@ -313,16 +313,173 @@ impl Drop for EarlySync {
     }
 }
 
+/// Formatted chunks at most that wait for an earlier one (still being formatted) to be written.
+const WAITING_CHUNKS: usize = 4;
+
+/// A formatted chunk: its number in the stream, its text buffer and the length of its text.
+type Formatted = (usize, Vec<u8>, usize);
+
+/// A chunk of rows with its number in the stream.
+type Chunk = (usize, Vec<Row>);
+
+/// What the threads formatting a stream share: the chunks not yet taken, and the text buffers
+/// written out and ready to be formatted into again (they keep their length, so that they are
+/// zeroed once only).
+struct Shared {
+    chunks: Mutex<mpsc::Receiver<Chunk>>,
+    buffers: Mutex<Vec<Vec<u8>>>,
+    /// Chunks formatted, emptied, to be filled again (fresh memory costs page faults).
+    spare: Mutex<Vec<Vec<Row>>>,
+}
+
+impl Shared {
+    /// The next chunk, waiting for one; `None` once the stream has ended.
+    fn next_chunk(&self) -> Option<Chunk> {
+        self.chunks
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .recv()
+            .ok()
+    }
+
+    /// The next chunk if one is waiting and the writer is not taking one (it holds the lock
+    /// while it waits for a chunk). With `wait`, waits for the lock (safe only once the stream
+    /// has ended, when the writer never waits for a chunk).
+    fn waiting_chunk(&self, wait: bool) -> Option<Chunk> {
+        let chunks = if wait {
+            self.chunks
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+        } else {
+            match self.chunks.try_lock() {
+                Ok(chunks) => chunks,
+                Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
+                Err(std::sync::TryLockError::WouldBlock) => return None,
+            }
+        };
+        chunks.try_recv().ok()
+    }
+
+    /// Formats a chunk with `formatter` into a reused buffer (and keeps the chunk's own for
+    /// reuse).
+    fn format(&self, formatter: &mut RowFormatter, (k, mut rows): Chunk) -> Formatted {
+        let mut text = self
+            .buffers
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .pop()
+            .unwrap_or_default();
+        let end = formatter.format(&rows, &mut text, 0);
+        rows.clear();
+        self.spare
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push(rows);
+        (k, text, end)
+    }
+
+    /// An empty chunk to fill.
+    fn empty_chunk(&self) -> Vec<Row> {
+        self.spare
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .pop()
+            .unwrap_or_else(|| Vec::with_capacity(CHUNK_ROWS))
+    }
+
+    fn recycle(&self, text: Vec<u8>) {
+        self.buffers
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push(text);
+    }
+}
+
+/// Formatted chunks put back in order and written.
+struct InOrder {
+    /// Chunks formatted, by number, waiting for an earlier one.
+    waiting: std::collections::BTreeMap<usize, (Vec<u8>, usize)>,
+    /// The number of the next chunk to write.
+    next: usize,
+}
+
+impl InOrder {
+    /// Files a formatted chunk and writes the chunks that are ready, in order.
+    fn file(
+        &mut self,
+        (k, text, end): Formatted,
+        w: &mut impl Write,
+        early: &mut EarlySync,
+        shared: &Shared,
+    ) -> std::io::Result<()> {
+        self.waiting.insert(k, (text, end));
+        while let Some((text, end)) = self.waiting.remove(&self.next) {
+            w.write_all(&text[..end])?;
+            early.wrote(end);
+            self.next += 1;
+            shared.recycle(text);
+        }
+        Ok(())
+    }
+}
+
+/// The body of the stream's writer: the header, then the chunks formatted by this thread (each
+/// taking the next chunk) or by the simulation's thread while it would otherwise wait (received
+/// from `formatted`), written in order, the file flushed to disk on the way ([`EarlySync`]).
+fn write_stream(
+    w: &mut std::io::BufWriter<&std::fs::File>,
+    shared: &Shared,
+    formatted: mpsc::Receiver<Formatted>,
+) -> anyhow::Result<()> {
+    write_header(w)?;
+    let mut early = EarlySync::start(w.get_ref())?;
+    let mut order = InOrder {
+        waiting: std::collections::BTreeMap::new(),
+        next: 0,
+    };
+    let mut formatter = RowFormatter::new();
+    while let Some(chunk) = shared.next_chunk() {
+        order.file(shared.format(&mut formatter, chunk), w, &mut early, shared)?;
+        for chunk in formatted.try_iter() {
+            order.file(chunk, w, &mut early, shared)?;
+        }
+        // Chunks formatted here wait for at most a few formatted elsewhere.
+        while order.waiting.len() > WAITING_CHUNKS {
+            let Ok(chunk) = formatted.recv() else { break };
+            order.file(chunk, w, &mut early, shared)?;
+        }
+    }
+    // The stream has ended: the chunks still being formatted elsewhere.
+    for chunk in formatted.iter() {
+        order.file(chunk, w, &mut early, shared)?;
+    }
+    anyhow::ensure!(
+        order.waiting.is_empty(),
+        "the trajectory's formatting stopped before chunk {}",
+        order.next
+    );
+    early.finish();
+    Ok(())
+}
+
 /// `trajectory.csv` written while the run goes on: the recorded rows are handed over a chunk at
 /// a time to a thread of their own, which formats them and writes them to the file's temporary
 /// name in the output directory ([`super::temporary_path`]), so that the formatting overlaps the
 /// simulation. [`TrajectoryCsv::streamed`] finishes it (the last rows, the flush to disk) when
-/// the outputs are written, and renames it like any other output. Memory stays bounded: the
-/// simulation waits when the writer is [`STREAM_CHUNKS`] chunks behind.
+/// the outputs are written, and renames it like any other output. Memory stays bounded: when
+/// the writer is [`STREAM_CHUNKS`] chunks behind, the simulation's thread formats one of them
+/// itself instead of going on (and it formats what is left when the run ends, beside the
+/// writer).
 pub struct TrajectoryStream {
     path: PathBuf,
     pending: Vec<Row>,
-    sender: Option<mpsc::SyncSender<Vec<Row>>>,
+    /// Chunks sent so far.
+    sent: usize,
+    sender: Option<mpsc::SyncSender<Chunk>>,
+    shared: std::sync::Arc<Shared>,
+    /// Where chunks formatted on this side go to be written.
+    done: Option<mpsc::Sender<Formatted>>,
+    formatter: Box<RowFormatter>,
     writer: Option<JoinHandle<anyhow::Result<()>>>,
 }
 
@@ -330,29 +487,44 @@ impl TrajectoryStream {
     /// Starts writing the trajectory of a run into `dir` (under its temporary name).
     pub fn start(dir: &Path) -> Self {
         let path = temporary_path(dir, "trajectory.csv");
-        let (sender, receiver) = mpsc::sync_channel::<Vec<Row>>(STREAM_CHUNKS);
+        let (sender, receiver) = mpsc::sync_channel::<Chunk>(STREAM_CHUNKS);
+        let (done, formatted) = mpsc::channel::<Formatted>();
+        let shared = std::sync::Arc::new(Shared {
+            chunks: Mutex::new(receiver),
+            buffers: Mutex::new(Vec::new()),
+            spare: Mutex::new(Vec::new()),
+        });
         let target = path.clone();
+        let writer_shared = shared.clone();
         let writer = std::thread::spawn(move || {
-            write_file(&target, |w| {
-                write_header(w)?;
-                let mut early = EarlySync::start(w.get_ref())?;
-                let mut formatter = RowFormatter::new();
-                let mut text = Vec::new();
-                for rows in receiver {
-                    let end = formatter.format(&rows, &mut text, 0);
-                    w.write_all(&text[..end])?;
-                    early.wrote(end);
-                }
-                early.finish();
-                Ok(())
-            })
+            write_file(&target, |w| write_stream(w, &writer_shared, formatted))
         });
         TrajectoryStream {
             path,
             pending: Vec::with_capacity(CHUNK_ROWS),
+            sent: 0,
             sender: Some(sender),
+            shared,
+            done: Some(done),
+            formatter: Box::new(RowFormatter::new()),
             writer: Some(writer),
         }
+    }
+
+    /// Formats a chunk waiting for the writer, if one is, and hands it to the writer; whether
+    /// one was. `ended`: the stream has ended (see [`Shared::waiting_chunk`]).
+    fn help(&mut self, ended: bool) -> bool {
+        let Some(done) = &self.done else {
+            return false;
+        };
+        let Some(chunk) = self.shared.waiting_chunk(ended) else {
+            return false;
+        };
+        let formatted = self.shared.format(&mut self.formatter, chunk);
+        if done.send(formatted).is_err() {
+            self.done = None;
+        }
+        true
     }
 
     /// Appends a recorded row.
@@ -369,14 +541,28 @@ impl TrajectoryStream {
     }
 
     fn send(&mut self) {
-        let rows = std::mem::replace(&mut self.pending, Vec::with_capacity(CHUNK_ROWS));
+        let rows = std::mem::replace(&mut self.pending, self.shared.empty_chunk());
         // A writer that stopped (on an error) has dropped its receiver: the error is reported
         // when the stream is finished.
-        if let Some(sender) = &self.sender {
-            if sender.send(rows).is_err() {
-                self.sender = None;
+        let mut chunk = (self.sent, rows);
+        self.sent += 1;
+        while let Some(sender) = &self.sender {
+            match sender.try_send(chunk) {
+                Ok(()) => return,
+                Err(mpsc::TrySendError::Full(c)) => chunk = c,
+                Err(mpsc::TrySendError::Disconnected(_)) => break,
+            }
+            // The writer is behind: help it rather than wait, if there is a chunk to format.
+            if !self.help(false) {
+                if let Some(sender) = &self.sender {
+                    if sender.send(chunk).is_ok() {
+                        return;
+                    }
+                }
+                break;
             }
         }
+        self.sender = None;
     }
 
     /// Writes the last rows and waits for the file to be on disk.
@@ -385,6 +571,9 @@ impl TrajectoryStream {
             self.send();
         }
         self.sender = None;
+        // The chunks the writer has not taken yet are formatted here too.
+        while self.help(true) {}
+        self.done = None;
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(result)) => result,
             Some(Err(payload)) => std::panic::resume_unwind(payload),
@@ -398,6 +587,7 @@ impl Drop for TrajectoryStream {
     fn drop(&mut self) {
         if self.writer.is_some() {
             self.sender = None;
+            self.done = None;
             if let Some(writer) = self.writer.take() {
                 let _ = writer.join();
             }
