@@ -64,6 +64,12 @@ impl ClosedLoop {
         }
     }
 
+    /// Forgets whether `hand`'s finger models and gravity are the plant's, to be found again at
+    /// the next evaluation (its controller was replaced).
+    pub(crate) fn forget_kinematics_sharing(&mut self, hand: Hand) {
+        self.shares_kinematics[hand.index()] = None;
+    }
+
     /// The closed loop evaluated at `state`.
     pub fn at(
         model: &Model,

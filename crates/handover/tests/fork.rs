@@ -88,3 +88,36 @@ fn runs_that_differ_before_the_receiver_arrives_share_no_prefix() {
     assert!(Prefix::of(&recording).is_none());
     assert!(Prefix::of(&built(&["controller.period=0.001"])).is_none());
 }
+
+/// The events an observer gets, with their times and forces.
+#[derive(Default)]
+struct Events(Vec<String>);
+
+impl handover::sim::Observer for Events {
+    fn sample(&mut self, _: &handover::sim::Sample) {}
+    fn event(&mut self, e: &handover::sim::Event) {
+        self.0.push(format!("{e:?}"));
+    }
+}
+
+#[test]
+fn a_forked_run_gives_its_observer_every_event_and_uses_the_sample_s_own_receiver_model() {
+    let base = built(&[]);
+    let prefix = Prefix::of(&base).expect("the default run has a shared prefix");
+    // A receiver whose controller has finger models of its own (heavier links, another
+    // gravity) is the sample's, not the base's, in the forked run too.
+    let mut sample = built(&["receiver.load_rate=0.3"]);
+    sample.data.hands[1].gravity = 9.7;
+    for link in &mut sample.data.hands[1].fingers[0].links {
+        link.mass *= 1.1;
+    }
+    let forked = prefix.fork(&sample).expect("the sample shares the prefix");
+    let (mut own, mut fork) = (Events::default(), Events::default());
+    let mut a = sample;
+    let ra = a.run(&mut own);
+    let mut b = forked;
+    let rb = b.run(&mut fork);
+    assert_same_run(&(a, ra), &(b, rb), "receiver with its own model");
+    assert!(own.0.len() > 10);
+    assert_eq!(own.0, fork.0, "the observer's events");
+}

@@ -130,7 +130,9 @@ impl Prefix {
     /// `sample`'s run continued from this prefix, when the two share it
     /// ([`Simulation::shared_prefix_end`] is t_0): the prefix's state with `sample`'s receiver
     /// (controller, strategy and placements) and options. Running it finishes the step at t_0
-    /// and goes on to `sample`'s end, as `sample`'s own run would.
+    /// and goes on to `sample`'s end, as `sample`'s own run would; its observer first gets the
+    /// prefix's events. It records no samples (neither run records), and it is run as it is:
+    /// a sampler, a policy or a record interval set on it afterwards would start mid-step.
     pub fn fork(&self, sample: &Simulation) -> Option<Simulation> {
         if self.start.shared_prefix_end(sample) != Some(self.arrival) {
             return None;
@@ -141,6 +143,14 @@ impl Prefix {
         sim.workspace.tolerance = sample.options.tolerance();
         sim.data.hands[receiver] = sample.data.hands[receiver];
         sim.data.receiver = sample.data.receiver.clone();
+        // The receiver's controller is the sample's: whether it has the plant's finger models
+        // is found again.
+        sim.workspace
+            .closed_loop
+            .forget_kinematics_sharing(Hand::Receiver);
+        sim.workspace
+            .record
+            .forget_kinematics_sharing(Hand::Receiver);
         Some(sim)
     }
 }

@@ -135,8 +135,12 @@ impl Simulation {
 
     fn run_segment(&mut self, obs: &mut dyn Observer) -> Result<Termination, SimError> {
         match self.paused.take() {
-            // A prefix: its segment has begun; the step it stopped in is finished first.
+            // A prefix: its segment has begun; its events go to the observer, and the step it
+            // stopped in is finished first.
             Some(p) => {
+                for e in &self.data.events[..self.data.published] {
+                    obs.event(e);
+                }
                 if let Some(end) = self.finish_step(&p.step, &p.end, &p.projection, obs)? {
                     return Ok(end);
                 }
