@@ -33,13 +33,16 @@ fn source(kind: &str, name: &str, text: &str) -> Source {
 /// Loads a scenario; a recorded receiver's recording is read relative to the scenario file (a
 /// preset's is embedded with it).
 fn load_scenario(kind: &str, name: &str, text: &str, sets: Vec<String>) -> PyResult<Loaded> {
-    let mut loaded = load(source(kind, name, text), &sets).map_err(value_error)?;
-    loaded
-        .resolve_recording(|path| {
-            std::fs::read_to_string(path)
-                .map_err(|e| format!("{}: cannot read the recording: {e}", path.display()))
-        })
-        .map_err(value_error)?;
+    load_resolved(source(kind, name, text), &sets).map_err(value_error)
+}
+
+/// [`load_scenario`] without Python.
+fn load_resolved(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
+    let mut loaded = load(source, sets)?;
+    loaded.resolve_recording(|path| {
+        std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read the recording: {e}", path.display()))
+    })?;
     Ok(loaded)
 }
 
@@ -289,7 +292,7 @@ fn sweep_runs(
     let base = source(kind, name, text);
     // The base's run up to the receiver's arrival, simulated once: the runs that differ from it
     // only in their receiver go on from it (bit for bit the runs they would be).
-    let prefix = load(base.clone(), &[]).ok().and_then(|loaded| {
+    let prefix = load_resolved(base.clone(), &[]).ok().and_then(|loaded| {
         let mut sim = loaded.build().ok()?;
         sim.options.record_interval = None;
         handover::sim::Prefix::of(&sim)
@@ -304,7 +307,7 @@ fn sweep_runs(
             sets_list
                 .par_iter()
                 .map(|sets| {
-                    let loaded = match load(base.clone(), sets) {
+                    let loaded = match load_resolved(base.clone(), sets) {
                         Ok(l) => l,
                         Err(e) => return (None, e.to_string()),
                     };

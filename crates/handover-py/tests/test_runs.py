@@ -110,6 +110,14 @@ def test_sweep_varies_a_key():
     assert release[0] > release[1]
 
 
+def test_a_sweep_of_a_recorded_receiver_reads_its_recording():
+    base = handover.Scenario.preset("recorded-linear").with_overrides({"timeline.end": 8.0})
+    table = handover.sweep(base, vary={"object.mass": [0.07, 0.08]}, jobs=2)
+    single = handover.run(base, record_interval=None)
+    assert list(table["outcome"]) == ["unsettled", single.outcome]
+    assert table["giver_release_time"][1] == single.summary["giver_release_time"]
+
+
 def test_simulator_advances_in_segments():
     sim = handover.Simulator(handover.Scenario.preset("fig1"))
     sim.advance_to(6.0)
