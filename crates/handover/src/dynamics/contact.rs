@@ -130,7 +130,7 @@ pub fn contact_frame_on(
     object_pose: &Vector3<f64>,
     object_twist: &Vector3<f64>,
 ) -> ContactFrame {
-    let sc = object_pose.z.sin_cos();
+    let sc = crate::model::finger::sin_cos(object_pose.z);
     contact_frame_with(
         model,
         i,

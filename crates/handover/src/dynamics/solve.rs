@@ -155,15 +155,19 @@ fn stage_into(
 ) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
-    let sc = pose.z.sin_cos();
+    let sc = crate::model::finger::sin_cos(pose.z);
     for i in 0..FINGERS {
         let q = x.fixed_rows::<3>(3 * i).into_owned();
         let qd = v.fixed_rows::<3>(3 * i).into_owned();
         let cached = locked[i] && qd == Vector3::zeros() && e.locked_at[i] == Some(q);
         if !cached {
-            let (k, d) = model.fingers[i].evaluate(&q, &qd, model.gravity);
-            e.kinematics[i] = k;
-            e.finger_dynamics[i] = d;
+            model.fingers[i].evaluate_into(
+                &q,
+                &qd,
+                model.gravity,
+                &mut e.kinematics[i],
+                &mut e.finger_dynamics[i],
+            );
             e.locked_at[i] = (locked[i] && qd == Vector3::zeros()).then_some(q);
         }
         e.contacts[i] = contact_frame_with(
@@ -179,22 +183,49 @@ fn stage_into(
     }
 }
 
-/// Inverse mass blocks of the fingers (zero for locked fingers) and of the object.
+/// Inverse mass blocks of the fingers into `minv` (zero for locked fingers), and the object's.
 fn inverse_masses(
     model: &Model,
     state: &State,
     dynm: &[FingerDynamics; FINGERS],
-) -> Option<([Matrix3<f64>; FINGERS], Vector3<f64>)> {
-    let mut minv = [Matrix3::zeros(); FINGERS];
+    minv: &mut [Matrix3<f64>; FINGERS],
+) -> Option<Vector3<f64>> {
     for i in 0..FINGERS {
-        if !state.locked[i] {
-            minv[i] = dynm[i].mass.try_inverse()?;
-        }
+        minv[i] = if state.locked[i] {
+            Matrix3::zeros()
+        } else {
+            symmetric_inverse(&dynm[i].mass)?
+        };
     }
     let o = &model.object;
-    Some((
-        minv,
-        Vector3::new(1.0 / o.mass, 1.0 / o.mass, 1.0 / o.inertia),
+    Some(Vector3::new(1.0 / o.mass, 1.0 / o.mass, 1.0 / o.inertia))
+}
+
+/// The inverse of a symmetric 3×3 matrix (a finger's mass matrix) by cofactors over the
+/// determinant, None when the determinant is zero: the upper triangle is computed and mirrored
+/// (the entries of the general cofactor formula, six divisions instead of nine).
+#[inline]
+fn symmetric_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let (m11, m12, m13) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (m21, m22, m23) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+    let (m31, m32, m33) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
+    let minor_22_33 = m22 * m33 - m32 * m23;
+    let minor_21_33 = m21 * m33 - m31 * m23;
+    let minor_21_32 = m21 * m32 - m31 * m22;
+    let det = m11 * minor_22_33 - m12 * minor_21_33 + m13 * minor_21_32;
+    if det == 0.0 {
+        return None;
+    }
+    let a11 = minor_22_33 / det;
+    let a12 = (m13 * m32 - m33 * m12) / det;
+    let a13 = (m12 * m23 - m22 * m13) / det;
+    let a22 = (m11 * m33 - m31 * m13) / det;
+    let a23 = (m13 * m21 - m23 * m11) / det;
+    let a33 = (m11 * m22 - m21 * m12) / det;
+    Some(Matrix3::new(
+        a11, a12, a13, //
+        a12, a22, a23, //
+        a13, a23, a33,
     ))
 }
 
@@ -509,7 +540,8 @@ pub fn solve_into(
     e: &mut Evaluation,
 ) -> Result<(), DynamicsError> {
     let time = state.time;
-    let (minv, minv_object) = inverse_masses(model, state, &e.finger_dynamics)
+    let mut minv = [Matrix3::zeros(); FINGERS];
+    let minv_object = inverse_masses(model, state, &e.finger_dynamics, &mut minv)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
 
     // Unconstrained accelerations z = M_s⁻¹ (u − h).
@@ -598,7 +630,8 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
     let mut before = None;
     for _ in 0..4 {
         let (_, dynm, contacts) = state_stage(model, state);
-        let (minv, minv_object) = inverse_masses(model, state, &dynm)
+        let mut minv = [Matrix3::zeros(); FINGERS];
+        let minv_object = inverse_masses(model, state, &dynm, &mut minv)
             .ok_or(DynamicsError::SingularConstraintSystem { time })?;
         let mut residual = [0.0; SLOTS];
         let mut active = Active::none();
@@ -636,7 +669,8 @@ pub fn project_velocity(
 ) -> Result<([f64; FINGERS], [f64; FINGERS]), DynamicsError> {
     let time = state.time;
     let (_, dynm, contacts) = state_stage(model, state);
-    let (minv, minv_object) = inverse_masses(model, state, &dynm)
+    let mut minv = [Matrix3::zeros(); FINGERS];
+    let minv_object = inverse_masses(model, state, &dynm, &mut minv)
         .ok_or(DynamicsError::SingularConstraintSystem { time })?;
     let active = active_rows(model, state);
     let mut rhs = [0.0; SLOTS];
@@ -684,4 +718,32 @@ pub fn potential_energy(model: &Model, state: &State) -> f64 {
         e += model.fingers[i].potential_energy(&state.joint_angles(i), model.gravity);
     }
     e + model.object.mass * model.gravity * state.object_position().y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::symmetric_inverse;
+    use nalgebra::Matrix3;
+
+    #[test]
+    fn symmetric_inverse_is_the_cofactor_inverse_to_the_bit() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..10_000 {
+            let a = Matrix3::from_fn(|_, _| next());
+            // Symmetric positive definite, scaled like a finger's mass matrix.
+            let m = (a * a.transpose() + Matrix3::identity() * 0.01) * 1e-5;
+            let inv = symmetric_inverse(&m).expect("positive definite");
+            let reference = m.try_inverse().expect("positive definite");
+            for (x, y) in inv.iter().zip(reference.iter()) {
+                assert_eq!(x.to_bits(), y.to_bits(), "{inv} against {reference}");
+            }
+        }
+        assert!(symmetric_inverse(&Matrix3::zeros()).is_none());
+    }
 }
