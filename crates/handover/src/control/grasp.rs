@@ -486,10 +486,11 @@ impl GraspController {
     /// The control law at `m` with the torques saturated (the command, whatever the hand
     /// holds).
     pub fn command(&self, m: &HandMeasurement) -> ControlOutput {
-        let both = [0, 1].map(|k| {
+        let terms = |k: usize| {
             self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
-        });
-        self.law_from(m, [&both[0].0, &both[1].0], [&both[0].1, &both[1].1])
+        };
+        let (a, b) = (terms(0), terms(1));
+        self.law_from(m, [&a.0, &b.0], [&a.1, &b.1])
     }
 
     /// A sampled hand's output at time `t` [s]: the law at the held measurement, saturated; with
@@ -532,9 +533,10 @@ impl GraspController {
         let tips = [kin[0].tip, kin[1].tip];
         let tip_velocities = [kin[0].tip_velocity, kin[1].tip_velocity];
         let r = self.fingers[0].tip_radius;
-        let tangential_estimates = [0, 1].map(|k| {
+        let estimate = |k: usize| {
             r / self.gains.tangential_gain * (kin[k].orientation - self.tangential_reference[k])
-        });
+        };
+        let tangential_estimates = [estimate(0), estimate(1)];
         let load = self.load_at(t, || tips[0].y + tips[1].y);
         let grip_force = self.grip_value(t, load);
         let mass_estimate = match (self.load, self.mode) {

@@ -193,7 +193,8 @@ fn perp(v: Vector2<f64>) -> Vector2<f64> {
 /// Unit vectors [cos α_j, sin α_j] of the three links (the only trigonometry a finger needs).
 #[inline]
 fn dirs(q: &Vector3<f64>) -> [Vector2<f64>; JOINTS] {
-    absolute(q).map(dir)
+    let a = absolute(q);
+    [dir(a[0]), dir(a[1]), dir(a[2])]
 }
 
 /// Absolute link angles α_j and their rates.
