@@ -159,7 +159,9 @@ fn stage_into(
     for i in 0..FINGERS {
         let q = x.fixed_rows::<3>(3 * i).into_owned();
         let qd = v.fixed_rows::<3>(3 * i).into_owned();
-        let cached = locked[i] && qd == Vector3::zeros() && e.locked_at[i] == Some(q);
+        // A locked finger at rest (its rates exactly zero) keeps the terms it had.
+        let resting = locked[i] && qd.x == 0.0 && qd.y == 0.0 && qd.z == 0.0;
+        let cached = resting && e.locked_at[i] == Some(q);
         if !cached {
             model.fingers[i].evaluate_into(
                 &q,
@@ -168,7 +170,7 @@ fn stage_into(
                 &mut e.kinematics[i],
                 &mut e.finger_dynamics[i],
             );
-            e.locked_at[i] = (locked[i] && qd == Vector3::zeros()).then_some(q);
+            e.locked_at[i] = resting.then_some(q);
         }
         e.contacts[i] = contact_frame_with(
             model,
@@ -298,8 +300,8 @@ fn active_rows(model: &Model, state: &State) -> Active {
 }
 
 /// The Schur complement S_rc = a_r M_s⁻¹ c_cᵀ over the active slots (compacted: entry [r][c]
-/// for the r-th and c-th active slot) and the columns M_s⁻¹ c_c split into finger and object
-/// parts.
+/// for the r-th and c-th active slot; of a symmetric S only the lower triangle) and the columns
+/// M_s⁻¹ c_c split into finger and object parts.
 struct Schur {
     matrix: [[f64; SLOTS]; SLOTS],
     symmetric: bool,
@@ -341,24 +343,19 @@ fn schur_of<const M: usize>(
     s.symmetric = true;
     // Every slot active: the slots in order (known at compile time).
     let slot = |r: usize| if M == SLOTS { r } else { active.slot[r] };
-    let mut rows = [Row::default(); M];
+    let rows: [&Row; M] = std::array::from_fn(|c| active.row(contacts, c));
     for c in 0..M {
         let contact = &contacts[slot(c) / 2];
-        rows[c] = if slot(c) % 2 == 0 {
-            contact.normal_row
-        } else {
-            contact.tangent_row
-        };
         let col = match active.kappa[c] {
             Some(kappa) => contact.normal_row.plus(&contact.tangent_row.scaled(kappa)),
-            None => rows[c],
+            None => *rows[c],
         };
         s.finger_cols[c] = minv[slot(c) / 2] * col.finger;
         s.object_cols[c] = minv_object.component_mul(&col.object);
-        s.symmetric &= active.kappa[c].is_none() || col == rows[c];
+        s.symmetric &= active.kappa[c].is_none() || col == *rows[c];
     }
     for r in 0..M {
-        let a = &rows[r];
+        let a = rows[r];
         let finger = slot(r) / 2;
         let first = if s.symmetric { r } else { 0 };
         for c in first..M {
@@ -366,9 +363,11 @@ fn schur_of<const M: usize>(
             if slot(c) / 2 == finger {
                 v += a.finger.dot(&s.finger_cols[c]);
             }
-            s.matrix[r][c] = v;
+            // A symmetric S is solved by Cholesky, which reads the lower triangle only.
             if s.symmetric {
                 s.matrix[c][r] = v;
+            } else {
+                s.matrix[r][c] = v;
             }
         }
     }
@@ -389,10 +388,11 @@ impl Schur {
 /// Solves `S Λ = rhs` over the `n` active slots (compacted), failing when a pivot vanishes
 /// relative to S's largest diagonal entry. A symmetric S (no sliding contact: every force column
 /// is its row, and S = a M_s⁻¹ aᵀ is positive definite for independent rows) is solved by
-/// Cholesky; otherwise by Gaussian elimination with partial pivoting.
+/// Cholesky; otherwise by Gaussian elimination with partial pivoting. S is overwritten by its
+/// factors.
 #[inline]
 fn solve_schur(
-    schur: &Schur,
+    schur: &mut Schur,
     n: usize,
     rhs: &[f64; SLOTS],
     time: f64,
@@ -414,12 +414,12 @@ fn solve_schur(
 /// The solve of [`solve_schur`] over `M` active slots (their Λ, by position), or None when a
 /// pivot vanishes or Λ is not finite.
 #[inline]
-fn solve_active<const M: usize>(schur: &Schur, rhs: &[f64; SLOTS]) -> Option<[f64; SLOTS]> {
-    let mut a = [[0.0f64; M]; M];
+fn solve_active<const M: usize>(schur: &mut Schur, rhs: &[f64; SLOTS]) -> Option<[f64; SLOTS]> {
+    // Factored in place (S is not needed afterwards).
+    let a = &mut schur.matrix;
     let mut b = [0.0f64; M];
     let mut scale = 0.0f64;
     for r in 0..M {
-        a[r].copy_from_slice(&schur.matrix[r][..M]);
         b[r] = rhs[r];
         scale = scale.max(a[r][r].abs());
     }
@@ -559,7 +559,6 @@ pub fn solve_into(
     let contacts = &e.contacts;
     let active = active_rows(model, state);
     let mut s = Schur::new();
-    schur(&minv, &minv_object, contacts, &active, &mut s);
     let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for r in 0..active.n {
@@ -573,7 +572,8 @@ pub fn solve_into(
         };
         rhs[r] = active.row(contacts, r).dot(&zi, &zo) + bias;
     }
-    let x = solve_schur(&s, active.n, &rhs, time)?;
+    schur(&minv, &minv_object, contacts, &active, &mut s);
+    let x = solve_schur(&mut s, active.n, &rhs, time)?;
     e.acceleration = z;
     apply_columns(&mut e.acceleration, &s, &active, &x);
     let lambda = active.by_slot(&x);
@@ -652,7 +652,7 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
         }
         let mut s = Schur::new();
         schur(&minv, &minv_object, &contacts, &active, &mut s);
-        let x = solve_schur(&s, active.n, &residual, time)?;
+        let x = solve_schur(&mut s, active.n, &residual, time)?;
         apply_columns(&mut state.position, &s, &active, &x);
     }
     Ok(before.unwrap_or(0.0))
@@ -684,7 +684,7 @@ pub fn project_velocity(
     }
     let mut s = Schur::new();
     schur(&minv, &minv_object, &contacts, &active, &mut s);
-    let x = solve_schur(&s, active.n, &rhs, time)?;
+    let x = solve_schur(&mut s, active.n, &rhs, time)?;
     apply_columns(&mut state.velocity, &s, &active, &x);
     let impulse = active.by_slot(&x);
     let mut normal = [0.0; FINGERS];
