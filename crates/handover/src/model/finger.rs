@@ -86,7 +86,7 @@ fn dir(a: f64) -> Vector2<f64> {
 /// then the minimax kernels on [−π/4, π/4]), inlined, so that the finger kinematics and the
 /// contact frames pay for no library call. Angles of magnitude 2²⁰·π/2 and more, and non-finite
 /// ones, are handed to the standard library.
-#[inline]
+#[inline(always)]
 pub fn sin_cos(a: f64) -> (f64, f64) {
     let ix = ((a.to_bits() >> 32) as u32) & 0x7fff_ffff;
     if ix <= 0x3fe9_21fb {
