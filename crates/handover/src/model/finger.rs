@@ -81,108 +81,13 @@ fn dir(a: f64) -> Vector2<f64> {
     Vector2::new(c, s)
 }
 
-/// (sin a, cos a) of an angle a [rad], each within one unit in the last place: the fdlibm
-/// algorithm of FreeBSD's and musl's `sincos` (reduction by π/2 in up to three Cody–Waite parts,
-/// then the minimax kernels on [−π/4, π/4]), inlined, so that the finger kinematics and the
-/// contact frames pay for no library call. Angles of magnitude 2²⁰·π/2 and more, and non-finite
-/// ones, are handed to the standard library.
+/// (sin a, cos a) of an angle a [rad], each within one unit in the last place: the `libm`
+/// crate's `sincos` (the algorithm of FreeBSD's and musl's), which the finger kinematics and the
+/// contact frames call without the C library's dispatch (about half the instructions of the
+/// standard library's `sin_cos` here).
 #[inline(always)]
 pub fn sin_cos(a: f64) -> (f64, f64) {
-    let ix = ((a.to_bits() >> 32) as u32) & 0x7fff_ffff;
-    if ix <= 0x3fe9_21fb {
-        // |a| ≲ π/4: no reduction.
-        if ix < 0x3e46_a09e {
-            // |a| < 2⁻²⁷·√2: sin a = a and cos a = 1 to the last bit.
-            return (a, 1.0);
-        }
-        return (kernel_sin(a, 0.0, false), kernel_cos(a, 0.0));
-    }
-    if ix >= 0x4139_21fb {
-        return a.sin_cos();
-    }
-    let (n, y0, y1) = reduce_half_pi(a, ix);
-    let (s, c) = (kernel_sin(y0, y1, true), kernel_cos(y0, y1));
-    match n & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
-}
-
-/// a = n·π/2 + (y0 + y1) with |y0 + y1| ≤ π/4 (nearly), for π/4 < |a| < 2²⁰·π/2: π/2 in three
-/// parts of 33 bits, the second and third used only when the first leaves too few bits
-/// (a near a multiple of π/2). `ix` is the high word of |a|.
-#[inline]
-fn reduce_half_pi(a: f64, ix: u32) -> (i32, f64, f64) {
-    const TO_INT: f64 = 1.5 / f64::EPSILON;
-    const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI; // 0x3FE45F30_6DC9C883
-    const PIO2_1: f64 = 1.5707963267341256; // 0x3FF921FB_54400000
-    const PIO2_1T: f64 = 6.077100506506192e-11; // 0x3DD0B461_1A626331
-    const PIO2_2: f64 = 6.077100506303966e-11; // 0x3DD0B461_1A600000
-    const PIO2_2T: f64 = 2.0222662487959506e-21; // 0x3BA3198A_2E037073
-    const PIO2_3: f64 = 2.0222662487111665e-21; // 0x3BA3198A_2E000000
-    const PIO2_3T: f64 = 8.4784276603689e-32; // 0x397B839A_252049C1
-
-    // The nearest integer to a·2/π (round to nearest, ties to even).
-    let f_n = (a * INV_PIO2 + TO_INT) - TO_INT;
-    let n = f_n as i32;
-    let mut r = a - f_n * PIO2_1;
-    let mut w = f_n * PIO2_1T;
-    let mut y0 = r - w;
-    let exponent = |v: f64| ((v.to_bits() >> 52) & 0x7ff) as i32;
-    let ex = (ix >> 20) as i32;
-    // A further round with the next 33 bits of π/2 (`part`) and the rest (`rest`).
-    let another = |r: f64, part: f64, rest: f64| {
-        let w = f_n * part;
-        let next = r - w;
-        let w = f_n * rest - ((r - next) - w);
-        (next, w, next - w)
-    };
-    if ex - exponent(y0) > 16 {
-        (r, w, y0) = another(r, PIO2_2, PIO2_2T);
-        if ex - exponent(y0) > 49 {
-            (r, w, y0) = another(r, PIO2_3, PIO2_3T);
-        }
-    }
-    (n, y0, (r - y0) - w)
-}
-
-/// sin(x + y) on |x + y| ≤ π/4, y the tail of x (used when `tail`).
-#[inline]
-fn kernel_sin(x: f64, y: f64, tail: bool) -> f64 {
-    const S1: f64 = -0.16666666666666632; // 0xBFC55555_55555549
-    const S2: f64 = 0.00833333333332249; // 0x3F811111_1110F8A6
-    const S3: f64 = -0.0001984126982985795; // 0xBF2A01A0_19C161D5
-    const S4: f64 = 2.7557313707070068e-6; // 0x3EC71DE3_57B1FE7D
-    const S5: f64 = -2.5050760253406863e-8; // 0xBE5AE5E6_8A2B9CEB
-    const S6: f64 = 1.58969099521155e-10; // 0x3DE5D93A_5ACFD57C
-    let z = x * x;
-    let w = z * z;
-    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
-    let v = z * x;
-    if tail {
-        x - ((z * (0.5 * y - v * r) - y) - v * S1)
-    } else {
-        x + v * (S1 + z * r)
-    }
-}
-
-/// cos(x + y) on |x + y| ≤ π/4, y the tail of x.
-#[inline]
-fn kernel_cos(x: f64, y: f64) -> f64 {
-    const C1: f64 = 0.0416666666666666; // 0x3FA55555_5555554C
-    const C2: f64 = -0.001388888888887411; // 0xBF56C16C_16C15177
-    const C3: f64 = 2.480158728947673e-5; // 0x3EFA01A0_19CB1590
-    const C4: f64 = -2.7557314351390663e-7; // 0xBE927E4F_809C52AD
-    const C5: f64 = 2.087572321298175e-9; // 0x3E21EE9E_BDB4B1C4
-    const C6: f64 = -1.1359647557788195e-11; // 0xBDA8FAE9_BE8838D4
-    let z = x * x;
-    let w = z * z;
-    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    w + (((1.0 - w) - hz) + (z * r - x * y))
+    libm::sincos(a)
 }
 
 #[inline]
