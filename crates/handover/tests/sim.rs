@@ -5,7 +5,7 @@
 
 use handover::model::FINGERS;
 use handover::scenario::Scenario;
-use handover::sim::{Event, NoObserver, Observer, Report, Sample, Simulation};
+use handover::sim::{Event, EventKind, NoObserver, Observer, Report, Sample, Simulation};
 
 mod common;
 
@@ -88,10 +88,15 @@ fn a_run_in_segments_records_the_instants_and_events_of_the_run_in_one_piece() {
     };
     let (k1, k2) = (kinds(&one), kinds(&parts));
     assert_eq!(k1.len(), k2.len(), "{k1:?}\n{k2:?}");
-    let mut spread: f64 = 0.0;
+    // Located events (phases, contacts, impacts) against sleep events, which happen at the end
+    // of the first step that finds a finger at rest, so on each run's own step grid.
+    let (mut spread, mut sleep_spread): (f64, f64) = (0.0, 0.0);
     for ((t1, e1), (t2, e2)) in k1.iter().zip(&k2) {
         assert_eq!(e1, e2);
-        spread = spread.max((t1 - t2).abs());
+        match e1 {
+            EventKind::Sleep { .. } => sleep_spread = sleep_spread.max((t1 - t2).abs()),
+            _ => spread = spread.max((t1 - t2).abs()),
+        }
     }
     let worst = one
         .samples
@@ -100,12 +105,17 @@ fn a_run_in_segments_records_the_instants_and_events_of_the_run_in_one_piece() {
         .map(|(a, b)| (0..3).map(|k| (a.1[k] - b.1[k]).abs()).fold(0.0, f64::max))
         .fold(0.0, f64::max);
     println!(
-        "segmented run: event times within {spread:.1e} s, object poses within {worst:.1e} of \
-         the run in one piece"
+        "segmented run: event times within {spread:.1e} s (sleep events {sleep_spread:.1e} s), \
+         object poses within {worst:.1e} of the run in one piece"
     );
     // Segment ends restart the stepper (its step sizes differ from there on): the results agree
     // to the integration error (tolerances 1e-8 relative, 1e-10 absolute) and the event times to
     // the event tolerance (1e-10 s) plus that error over the guards' slopes, not bit for bit.
     assert!(spread < 1e-8, "event times differ by {spread:e} s");
+    // A sleep event lies on a step end at most one step from the other run's.
+    assert!(
+        sleep_spread <= whole.options.max_step,
+        "sleep events differ by {sleep_spread:e} s"
+    );
     assert!(worst < 1e-9, "object poses differ by {worst:e}");
 }
