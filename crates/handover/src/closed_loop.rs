@@ -9,8 +9,8 @@
 use crate::control::{ControlOutput, GraspController};
 use crate::dynamics::{self, DynamicsError, Evaluation};
 use crate::model::{Hand, Model, DOF, FINGERS};
-use crate::state::State;
-use nalgebra::{SVector, Vector2, Vector3};
+use crate::state::{Coordinates, State};
+use nalgebra::{SVector, Vector3};
 
 /// Dimension of the integrated vector: x, ẋ and three energy quadratures.
 pub const N: usize = 2 * DOF + 3;
@@ -46,18 +46,9 @@ pub struct ClosedLoop {
 impl ClosedLoop {
     /// An empty workspace.
     pub fn zeroed() -> Self {
-        let out = ControlOutput {
-            torques: [Vector3::zeros(); 2],
-            grip_force: 0.0,
-            load: 0.0,
-            mass_estimate: None,
-            tangential_estimates: [0.0; 2],
-            tips: [Vector2::zeros(); 2],
-            tip_velocities: [Vector2::zeros(); 2],
-        };
         ClosedLoop {
             evaluation: Evaluation::zeroed(),
-            control: [out; 2],
+            control: [ControlOutput::zeroed(); 2],
             torques: [Vector3::zeros(); FINGERS],
             damping_power: 0.0,
             shares_kinematics: [None; 2],
@@ -105,16 +96,17 @@ impl ClosedLoop {
                         && controller.gravity == model.gravity,
                 );
             }
-            self.control[h] = if self.shares_kinematics[h] == Some(true) {
+            if self.shares_kinematics[h] == Some(true) {
                 let e = &self.evaluation;
-                controller.update_from(
+                controller.update_from_into(
                     &m[h],
                     [&e.kinematics[a], &e.kinematics[b]],
                     [&e.finger_dynamics[a].gravity, &e.finger_dynamics[b].gravity],
-                )
+                    &mut self.control[h],
+                );
             } else {
-                controller.update(&m[h])
-            };
+                self.control[h] = controller.update(&m[h]);
+            }
         }
         self.torques = [
             self.control[0].torques[0],
@@ -178,11 +170,17 @@ pub fn vector_of(state: &State, quadrature: &[f64; 3]) -> Vector {
 /// `base` with time `t` and the coordinates and velocities of `y`.
 #[inline]
 pub fn state_at(base: &State, t: f64, y: &Vector) -> State {
-    let mut s = *base;
-    s.time = t;
-    s.position = y.fixed_rows::<DOF>(0).into_owned();
-    s.velocity = y.fixed_rows::<DOF>(DOF).into_owned();
-    s
+    // Built field by field: the coordinates and velocities of `base` are not copied only to be
+    // overwritten.
+    State {
+        time: t,
+        position: Coordinates::from_fn(|k, _| y[k]),
+        velocity: Coordinates::from_fn(|k, _| y[DOF + k]),
+        modes: base.modes,
+        features: base.features,
+        rolling_reference: base.rolling_reference,
+        locked: base.locked,
+    }
 }
 
 /// The quadratures [∫u·q̇ dt, ∫friction power dt, ∫W dt] of `y` [J].

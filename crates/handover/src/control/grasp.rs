@@ -288,6 +288,22 @@ pub struct ControlOutput {
     pub tip_velocities: [Vector2<f64>; 2],
 }
 
+impl ControlOutput {
+    /// An output with every field zero (no torques, no estimate), to be written by
+    /// [`GraspController::update_from_into`].
+    pub fn zeroed() -> Self {
+        ControlOutput {
+            torques: [Vector3::zeros(); 2],
+            grip_force: 0.0,
+            load: 0.0,
+            mass_estimate: None,
+            tangential_estimates: [0.0; 2],
+            tips: [Vector2::zeros(); 2],
+            tip_velocities: [Vector2::zeros(); 2],
+        }
+    }
+}
+
 impl GraspController {
     /// A controller for fingers (a, b) with the given gains, idle until told to take hold.
     pub fn new(fingers: [Finger; 2], gravity: f64, gains: GraspGains) -> Self {
@@ -516,10 +532,23 @@ impl GraspController {
         kin: [&FingerKinematics; 2],
         gravity: [&Vector3<f64>; 2],
     ) -> ControlOutput {
-        if let Some(held) = &self.held {
-            return self.held_output(held, m.time);
+        let mut out = ControlOutput::zeroed();
+        self.update_from_into(m, kin, gravity, &mut out);
+        out
+    }
+
+    /// [`update_from`](Self::update_from) written in place into `out` (no copy of the output).
+    pub fn update_from_into(
+        &self,
+        m: &HandMeasurement,
+        kin: [&FingerKinematics; 2],
+        gravity: [&Vector3<f64>; 2],
+        out: &mut ControlOutput,
+    ) {
+        match &self.held {
+            Some(held) => *out = self.held_output(held, m.time),
+            None => self.law_into(m, kin, gravity, out),
         }
-        self.law_from(m, kin, gravity)
     }
 
     /// The control law from the kinematics and gravity torques at `m`, saturated.
@@ -529,6 +558,20 @@ impl GraspController {
         kin: [&FingerKinematics; 2],
         gravity: [&Vector3<f64>; 2],
     ) -> ControlOutput {
+        let mut out = ControlOutput::zeroed();
+        self.law_into(m, kin, gravity, &mut out);
+        out
+    }
+
+    /// [`law_from`](Self::law_from) written into `out`.
+    #[inline]
+    fn law_into(
+        &self,
+        m: &HandMeasurement,
+        kin: [&FingerKinematics; 2],
+        gravity: [&Vector3<f64>; 2],
+        out: &mut ControlOutput,
+    ) {
         let t = m.time;
         let tips = [kin[0].tip, kin[1].tip];
         let tip_velocities = [kin[0].tip_velocity, kin[1].tip_velocity];
@@ -575,7 +618,7 @@ impl GraspController {
             }
         }
         self.actuation.saturate(&mut torques);
-        ControlOutput {
+        *out = ControlOutput {
             torques,
             grip_force,
             load,
@@ -583,6 +626,6 @@ impl GraspController {
             tangential_estimates,
             tips,
             tip_velocities,
-        }
+        };
     }
 }

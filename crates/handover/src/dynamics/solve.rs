@@ -299,46 +299,82 @@ fn active_rows(model: &Model, state: &State) -> Active {
     a
 }
 
-/// The Schur complement S_rc = a_r M_s⁻¹ c_cᵀ over the active slots (compacted: entry [r][c]
+/// The Schur complement S_rc = a_r M_s⁻¹ c_cᵀ over `M` active slots (compacted: entry [r][c]
 /// for the r-th and c-th active slot; of a symmetric S only the lower triangle) and the columns
-/// M_s⁻¹ c_c split into finger and object parts.
-struct Schur {
-    matrix: [[f64; SLOTS]; SLOTS],
+/// M_s⁻¹ c_c split into finger and object parts. Sized by the active count, so that building it
+/// writes only the entries the solve reads.
+struct Schur<const M: usize> {
+    matrix: [[f64; M]; M],
     symmetric: bool,
-    finger_cols: [Vector3<f64>; SLOTS],
-    object_cols: [Vector3<f64>; SLOTS],
+    finger_cols: [Vector3<f64>; M],
+    object_cols: [Vector3<f64>; M],
 }
 
+/// Solves the constrained system over the active slots: builds S ([`schur_of`]), solves
+/// `S Λ = rhs` ([`solve_active`]) and applies Δ = −M_s⁻¹ Σ_c c_c Λ_c to `target`
+/// ([`apply_columns`]); returns Λ by position. Fails when a pivot vanishes relative to S's
+/// largest diagonal entry (then `target` is left as it was).
 #[inline]
-fn schur(
+fn solve_constraints(
     minv: &[Matrix3<f64>; FINGERS],
     minv_object: &Vector3<f64>,
     contacts: &[ContactFrame; FINGERS],
     active: &Active,
-    s: &mut Schur,
-) {
+    rhs: &[f64; SLOTS],
+    time: f64,
+    target: &mut Coordinates,
+) -> Result<[f64; SLOTS], DynamicsError> {
+    let inputs = (minv, minv_object, contacts, active, rhs);
     // The active count known at compile time, so that every loop below has a fixed length.
     match active.n {
-        0 => s.symmetric = true,
-        1 => schur_of::<1>(minv, minv_object, contacts, active, s),
-        2 => schur_of::<2>(minv, minv_object, contacts, active, s),
-        3 => schur_of::<3>(minv, minv_object, contacts, active, s),
-        4 => schur_of::<4>(minv, minv_object, contacts, active, s),
-        5 => schur_of::<5>(minv, minv_object, contacts, active, s),
-        6 => schur_of::<6>(minv, minv_object, contacts, active, s),
-        7 => schur_of::<7>(minv, minv_object, contacts, active, s),
-        _ => schur_of::<SLOTS>(minv, minv_object, contacts, active, s),
+        0 => Some([0.0; SLOTS]),
+        1 => solve_slots::<1>(inputs, target),
+        2 => solve_slots::<2>(inputs, target),
+        3 => solve_slots::<3>(inputs, target),
+        4 => solve_slots::<4>(inputs, target),
+        5 => solve_slots::<5>(inputs, target),
+        6 => solve_slots::<6>(inputs, target),
+        7 => solve_slots::<7>(inputs, target),
+        _ => solve_slots::<SLOTS>(inputs, target),
     }
+    .ok_or(DynamicsError::SingularConstraintSystem { time })
 }
 
-/// [`schur`] over `M` active slots.
+/// What [`solve_constraints`] reads: inverse mass blocks, contacts, active slots, right side.
+type SolveInputs<'a> = (
+    &'a [Matrix3<f64>; FINGERS],
+    &'a Vector3<f64>,
+    &'a [ContactFrame; FINGERS],
+    &'a Active,
+    &'a [f64; SLOTS],
+);
+
+/// [`solve_constraints`] over `M` active slots.
+#[inline]
+fn solve_slots<const M: usize>(
+    (minv, minv_object, contacts, active, rhs): SolveInputs,
+    target: &mut Coordinates,
+) -> Option<[f64; SLOTS]> {
+    let mut s = Schur {
+        matrix: [[0.0; M]; M],
+        symmetric: true,
+        finger_cols: [Vector3::zeros(); M],
+        object_cols: [Vector3::zeros(); M],
+    };
+    schur_of(minv, minv_object, contacts, active, &mut s);
+    let x = solve_active(&mut s, rhs)?;
+    apply_columns(target, &s, active, &x);
+    Some(x)
+}
+
+/// The Schur complement over `M` active slots.
 #[inline]
 fn schur_of<const M: usize>(
     minv: &[Matrix3<f64>; FINGERS],
     minv_object: &Vector3<f64>,
     contacts: &[ContactFrame; FINGERS],
     active: &Active,
-    s: &mut Schur,
+    s: &mut Schur<M>,
 ) {
     s.symmetric = true;
     // Every slot active: the slots in order (known at compile time).
@@ -373,48 +409,13 @@ fn schur_of<const M: usize>(
     }
 }
 
-impl Schur {
-    #[inline]
-    fn new() -> Self {
-        Schur {
-            matrix: [[0.0; SLOTS]; SLOTS],
-            symmetric: true,
-            finger_cols: [Vector3::zeros(); SLOTS],
-            object_cols: [Vector3::zeros(); SLOTS],
-        }
-    }
-}
-
-/// Solves `S Λ = rhs` over the `n` active slots (compacted), failing when a pivot vanishes
-/// relative to S's largest diagonal entry. A symmetric S (no sliding contact: every force column
-/// is its row, and S = a M_s⁻¹ aᵀ is positive definite for independent rows) is solved by
-/// Cholesky; otherwise by Gaussian elimination with partial pivoting. S is overwritten by its
-/// factors.
+/// Solves `S Λ = rhs` over the `M` active slots (compacted; their Λ, by position), or None when
+/// a pivot vanishes relative to S's largest diagonal entry or Λ is not finite. A symmetric S (no
+/// sliding contact: every force column is its row, and S = a M_s⁻¹ aᵀ is positive definite for
+/// independent rows) is solved by Cholesky; otherwise by Gaussian elimination with partial
+/// pivoting. S is overwritten by its factors.
 #[inline]
-fn solve_schur(
-    schur: &mut Schur,
-    n: usize,
-    rhs: &[f64; SLOTS],
-    time: f64,
-) -> Result<[f64; SLOTS], DynamicsError> {
-    match n {
-        0 => Some([0.0; SLOTS]),
-        1 => solve_active::<1>(schur, rhs),
-        2 => solve_active::<2>(schur, rhs),
-        3 => solve_active::<3>(schur, rhs),
-        4 => solve_active::<4>(schur, rhs),
-        5 => solve_active::<5>(schur, rhs),
-        6 => solve_active::<6>(schur, rhs),
-        7 => solve_active::<7>(schur, rhs),
-        _ => solve_active::<SLOTS>(schur, rhs),
-    }
-    .ok_or(DynamicsError::SingularConstraintSystem { time })
-}
-
-/// The solve of [`solve_schur`] over `M` active slots (their Λ, by position), or None when a
-/// pivot vanishes or Λ is not finite.
-#[inline]
-fn solve_active<const M: usize>(schur: &mut Schur, rhs: &[f64; SLOTS]) -> Option<[f64; SLOTS]> {
+fn solve_active<const M: usize>(schur: &mut Schur<M>, rhs: &[f64; SLOTS]) -> Option<[f64; SLOTS]> {
     // Factored in place (S is not needed afterwards).
     let a = &mut schur.matrix;
     let mut b = [0.0f64; M];
@@ -496,7 +497,12 @@ fn solve_active<const M: usize>(schur: &mut Schur, rhs: &[f64; SLOTS]) -> Option
 /// Applies Δẋ = −M_s⁻¹ Σ_c c_c Λ_c over the active slots to `target` (finger parts for unlocked
 /// fingers only).
 #[inline]
-fn apply_columns(target: &mut Coordinates, schur: &Schur, active: &Active, lambda: &[f64; SLOTS]) {
+fn apply_columns<const M: usize>(
+    target: &mut Coordinates,
+    schur: &Schur<M>,
+    active: &Active,
+    lambda: &[f64; SLOTS],
+) {
     for c in 0..active.n {
         let m = lambda[c];
         if m == 0.0 {
@@ -558,7 +564,6 @@ pub fn solve_into(
 
     let contacts = &e.contacts;
     let active = active_rows(model, state);
-    let mut s = Schur::new();
     let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for r in 0..active.n {
@@ -572,10 +577,8 @@ pub fn solve_into(
         };
         rhs[r] = active.row(contacts, r).dot(&zi, &zo) + bias;
     }
-    schur(&minv, &minv_object, contacts, &active, &mut s);
-    let x = solve_schur(&mut s, active.n, &rhs, time)?;
+    let x = solve_constraints(&minv, &minv_object, contacts, &active, &rhs, time, &mut z)?;
     e.acceleration = z;
-    apply_columns(&mut e.acceleration, &s, &active, &x);
     let lambda = active.by_slot(&x);
 
     e.friction_power = 0.0;
@@ -650,10 +653,15 @@ pub fn project_position(model: &Model, state: &mut State) -> Result<f64, Dynamic
         if worst < 1e-15 {
             break;
         }
-        let mut s = Schur::new();
-        schur(&minv, &minv_object, &contacts, &active, &mut s);
-        let x = solve_schur(&mut s, active.n, &residual, time)?;
-        apply_columns(&mut state.position, &s, &active, &x);
+        solve_constraints(
+            &minv,
+            &minv_object,
+            &contacts,
+            &active,
+            &residual,
+            time,
+            &mut state.position,
+        )?;
     }
     Ok(before.unwrap_or(0.0))
 }
@@ -682,10 +690,15 @@ pub fn project_velocity(
             contacts[k / 2].slip_velocity
         };
     }
-    let mut s = Schur::new();
-    schur(&minv, &minv_object, &contacts, &active, &mut s);
-    let x = solve_schur(&mut s, active.n, &rhs, time)?;
-    apply_columns(&mut state.velocity, &s, &active, &x);
+    let x = solve_constraints(
+        &minv,
+        &minv_object,
+        &contacts,
+        &active,
+        &rhs,
+        time,
+        &mut state.velocity,
+    )?;
     let impulse = active.by_slot(&x);
     let mut normal = [0.0; FINGERS];
     let mut tangential = [0.0; FINGERS];
