@@ -506,7 +506,9 @@ impl GraspController {
             self.fingers[k].kinematics_and_gravity(&m.angles[k], &m.rates[k], self.gravity)
         };
         let (a, b) = (terms(0), terms(1));
-        self.law_from(m, [&a.0, &b.0], [&a.1, &b.1])
+        let mut out = ControlOutput::zeroed();
+        self.law_into(m, [&a.0, &b.0], [&a.1, &b.1], &mut out);
+        out
     }
 
     /// A sampled hand's output at time `t` [s]: the law at the held measurement, saturated; with
@@ -551,19 +553,8 @@ impl GraspController {
         }
     }
 
-    /// The control law from the kinematics and gravity torques at `m`, saturated.
-    fn law_from(
-        &self,
-        m: &HandMeasurement,
-        kin: [&FingerKinematics; 2],
-        gravity: [&Vector3<f64>; 2],
-    ) -> ControlOutput {
-        let mut out = ControlOutput::zeroed();
-        self.law_into(m, kin, gravity, &mut out);
-        out
-    }
-
-    /// [`law_from`](Self::law_from) written into `out`.
+    /// The control law from the kinematics and gravity torques at `m`, saturated, written into
+    /// `out`.
     #[inline]
     fn law_into(
         &self,
