@@ -9,9 +9,12 @@
 //! contact both rows are active and each multiplier's column is its own row: f_i on D_i, λ_i on
 //! A_i. For a sliding contact only D_i is a row, and the Coulomb force rides on the normal
 //! multiplier: its column is D_i + μ σ_i A_i, so that λ_i = μ σ_i f_i with σ_i the sign of the
-//! slip velocity (docs/model.md, "Constrained dynamics"). Because M_s is block-diagonal, the Schur complement
-//! S = [a_k M_s⁻¹ c_lᵀ] (at most 8×8) is assembled from 3×3 finger blocks and the object's
-//! diagonal, and solved by LU in fixed-size storage: no allocation.
+//! slip velocity (docs/model.md, "Constrained dynamics"). The Schur complement
+//! S = [a_k M_s⁻¹ c_lᵀ] (at most 8×8) couples the contacts only through the object, because M_s
+//! is block-diagonal: each finger's block of one or two rows is eliminated on its own, leaving
+//! one 3×3 system for the object's acceleration; when a finger's block is (nearly) singular, S is
+//! assembled from 3×3 finger blocks and the object's diagonal and factored whole (Cholesky when
+//! symmetric, LU otherwise). Fixed-size storage throughout: no allocation.
 //!
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
@@ -310,10 +313,11 @@ struct Schur<const M: usize> {
     object_cols: [Vector3<f64>; M],
 }
 
-/// Solves the constrained system over the active slots: builds S ([`schur_of`]), solves
-/// `S Λ = rhs` ([`solve_active`]) and applies Δ = −M_s⁻¹ Σ_c c_c Λ_c to `target`
-/// ([`apply_columns`]); returns Λ by position. Fails when a pivot vanishes relative to S's
-/// largest diagonal entry (then `target` is left as it was).
+/// Solves the constrained system over the active slots, `S Λ = rhs` with
+/// S_rc = a_r M_s⁻¹ c_cᵀ, and applies Δ = −M_s⁻¹ Σ_c c_c Λ_c to `target`; returns Λ by position.
+/// The fingers' blocks are eliminated first ([`solve_blocks`]); when one of them is (nearly)
+/// singular, the full Schur complement is solved instead ([`solve_schur`]). Fails when a pivot of
+/// S vanishes relative to its largest diagonal entry (then `target` is left as it was).
 #[inline]
 fn solve_constraints(
     minv: &[Matrix3<f64>; FINGERS],
@@ -324,9 +328,20 @@ fn solve_constraints(
     time: f64,
     target: &mut Coordinates,
 ) -> Result<[f64; SLOTS], DynamicsError> {
+    if active.n == 0 {
+        return Ok([0.0; SLOTS]);
+    }
     let inputs = (minv, minv_object, contacts, active, rhs);
+    solve_blocks(inputs, target)
+        .or_else(|| solve_schur(inputs, target))
+        .ok_or(DynamicsError::SingularConstraintSystem { time })
+}
+
+/// The full Schur complement S over the active slots: built ([`schur_of`]), solved
+/// ([`solve_active`]: Cholesky when symmetric, LU otherwise) and applied ([`apply_columns`]).
+fn solve_schur(inputs: SolveInputs, target: &mut Coordinates) -> Option<[f64; SLOTS]> {
     // The active count known at compile time, so that every loop below has a fixed length.
-    match active.n {
+    match inputs.3.n {
         0 => Some([0.0; SLOTS]),
         1 => solve_slots::<1>(inputs, target),
         2 => solve_slots::<2>(inputs, target),
@@ -337,7 +352,122 @@ fn solve_constraints(
         7 => solve_slots::<7>(inputs, target),
         _ => solve_slots::<SLOTS>(inputs, target),
     }
-    .ok_or(DynamicsError::SingularConstraintSystem { time })
+}
+
+/// A finger's block is taken as singular, and the full Schur complement solved instead, when
+/// its determinant is below this fraction of the product of its diagonal entries (the squared
+/// correlation of its two rows in the finger's inverse-mass metric above 1 − 10⁻⁶), or a 1×1
+/// block's entry below this fraction of its row's own metric norm; and likewise the object's
+/// 3×3 system.
+const BLOCK_CONDITION: f64 = 1e-6;
+
+/// [`solve_constraints`] by elimination of the fingers' blocks, None when one of them, or the
+/// object's system left, is (nearly) singular: then the caller solves the full Schur complement.
+///
+/// Only the object couples the contacts, so S = D + A_o W C_oᵀ with D block-diagonal (a block
+/// D_i = a_i M_i⁻¹ c_iᵀ of one or two rows per touching finger), A_o and C_o the object parts of
+/// the rows and force columns and W = M_o⁻¹. With δ the change of the object's part of `target`,
+/// each block gives Λ_i = D_i⁻¹ (rhs_i + A_o,i δ) and the object's balance
+/// (M_o + Σ_i C_o,iᵀ D_i⁻¹ A_o,i) δ = −Σ_i C_o,iᵀ D_i⁻¹ rhs_i: the fingers' small solves are
+/// independent of each other and one 3×3 system is left, in place of an LU or Cholesky
+/// factorisation of S whose pivots depend on each other in sequence.
+#[inline]
+fn solve_blocks(
+    (minv, minv_object, contacts, active, rhs): SolveInputs,
+    target: &mut Coordinates,
+) -> Option<[f64; SLOTS]> {
+    // Per active slot: M_i⁻¹ c_c (finger part of its force column) and, after the block solve,
+    // the rows of D_i⁻¹ A_o,i and D_i⁻¹ rhs_i.
+    let mut finger_cols = [Vector3::zeros(); SLOTS];
+    let mut solved_object = [Vector3::zeros(); SLOTS];
+    let mut solved_rhs = [0.0; SLOTS];
+    let mut k = Matrix3::from_diagonal(&minv_object.map(|w| 1.0 / w));
+    let mut g = Vector3::zeros();
+    let mut r = 0;
+    while r < active.n {
+        let i = active.slot[r] / 2;
+        let two = r + 1 < active.n && active.slot[r + 1] / 2 == i;
+        let column = |c: usize| {
+            let contact = &contacts[i];
+            match active.kappa[c] {
+                Some(kappa) => contact.normal_row.plus(&contact.tangent_row.scaled(kappa)),
+                None => *active.row(contacts, c),
+            }
+        };
+        let a0 = active.row(contacts, r);
+        let c0 = column(r);
+        let f0 = minv[i] * c0.finger;
+        finger_cols[r] = f0;
+        if two {
+            let a1 = active.row(contacts, r + 1);
+            let c1 = column(r + 1);
+            let f1 = minv[i] * c1.finger;
+            finger_cols[r + 1] = f1;
+            let (d00, d01) = (a0.finger.dot(&f0), a0.finger.dot(&f1));
+            let (d10, d11) = (a1.finger.dot(&f0), a1.finger.dot(&f1));
+            let det = d00 * d11 - d01 * d10;
+            if det.is_nan() || det <= BLOCK_CONDITION * (d00 * d11).abs() {
+                return None;
+            }
+            let inv = 1.0 / det;
+            let (e00, e01, e10, e11) = (d11 * inv, -d01 * inv, -d10 * inv, d00 * inv);
+            solved_object[r] = a0.object * e00 + a1.object * e01;
+            solved_object[r + 1] = a0.object * e10 + a1.object * e11;
+            solved_rhs[r] = e00 * rhs[r] + e01 * rhs[r + 1];
+            solved_rhs[r + 1] = e10 * rhs[r] + e11 * rhs[r + 1];
+            k += c0.object * solved_object[r].transpose()
+                + c1.object * solved_object[r + 1].transpose();
+            g -= c0.object * solved_rhs[r] + c1.object * solved_rhs[r + 1];
+            r += 2;
+        } else {
+            let d = a0.finger.dot(&f0);
+            let norm = a0.finger.dot(&(minv[i] * a0.finger));
+            if d.is_nan() || d.abs() <= BLOCK_CONDITION * norm {
+                return None;
+            }
+            let inv = 1.0 / d;
+            solved_object[r] = a0.object * inv;
+            solved_rhs[r] = rhs[r] * inv;
+            k += c0.object * solved_object[r].transpose();
+            g -= c0.object * solved_rhs[r];
+            r += 1;
+        }
+    }
+    let delta = solve3(&k, &g)?;
+    let mut x = [0.0; SLOTS];
+    for r in 0..active.n {
+        x[r] = solved_rhs[r] + solved_object[r].dot(&delta);
+    }
+    if !x[..active.n].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    for r in 0..active.n {
+        let i = active.slot[r] / 2;
+        let change = finger_cols[r] * x[r];
+        for j in 0..3 {
+            target[3 * i + j] -= change[j];
+        }
+    }
+    for j in 0..3 {
+        target[OBJECT + j] += delta[j];
+    }
+    Some(x)
+}
+
+/// The solution of the 3×3 system `k δ = g` by cofactors, None when its determinant is below
+/// [`BLOCK_CONDITION`] times the product of its diagonal entries or δ is not finite.
+#[inline]
+fn solve3(k: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let c0 = k.column(1).cross(&k.column(2));
+    let c1 = k.column(2).cross(&k.column(0));
+    let c2 = k.column(0).cross(&k.column(1));
+    let det = k.column(0).dot(&c0);
+    if det.is_nan() || det.abs() <= BLOCK_CONDITION * (k[(0, 0)] * k[(1, 1)] * k[(2, 2)]).abs() {
+        return None;
+    }
+    // The rows of k⁻¹ are the cross products over the determinant.
+    let delta = Vector3::new(c0.dot(g), c1.dot(g), c2.dot(g)) / det;
+    delta.iter().all(|v| v.is_finite()).then_some(delta)
 }
 
 /// What [`solve_constraints`] reads: inverse mass blocks, contacts, active slots, right side.
@@ -735,18 +865,161 @@ pub fn potential_energy(model: &Model, state: &State) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::symmetric_inverse;
-    use nalgebra::Matrix3;
+    use super::*;
+    use crate::placement::{
+        placed_state, table_ii_joints, DEFAULT_OBJECT_POSE, TABLE_II_PLACEMENTS,
+    };
+    use crate::state::SlipDirection;
 
-    #[test]
-    fn symmetric_inverse_is_the_cofactor_inverse_to_the_bit() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
+    /// A generator of numbers in [−0.5, 0.5) from `seed` (a linear congruential sequence).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
             seed = seed
                 .wrapping_mul(6_364_136_223_846_793_005)
                 .wrapping_add(1_442_695_040_888_963_407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        }
+    }
+
+    /// The model (with Coulomb friction, μ = 0.8) and the four-finger grasp of Table II with a
+    /// velocity.
+    fn moving_grasp() -> (Model, State) {
+        let mut model = crate::scenario::Scenario::default()
+            .build()
+            .expect("the default scenario builds")
+            .model;
+        // Coulomb friction, so that sliding contacts have finite force columns.
+        model.friction = crate::model::Friction::Coulomb { mu: 0.8 };
+        let mut state = placed_state(
+            &model,
+            &Vector3::from(DEFAULT_OBJECT_POSE),
+            &TABLE_II_PLACEMENTS.map(Some),
+            &table_ii_joints(),
+        )
+        .expect("Table II's placements are reachable");
+        for k in 0..crate::model::DOF {
+            state.velocity[k] = 0.01 * (k as f64 - 7.0);
+        }
+        (model, state)
+    }
+
+    /// The finger-block elimination against the full Schur complement (Cholesky when symmetric,
+    /// LU otherwise) on every combination of rolling, sliding either way and separated contacts
+    /// of the four fingers, with random right sides: the same multipliers and the same change of
+    /// the target, to round-off.
+    #[test]
+    fn finger_blocks_solve_the_full_schur_system_in_every_mode_combination() {
+        let (model, base) = moving_grasp();
+        let modes = [
+            ContactMode::Rolling,
+            ContactMode::Sliding(SlipDirection::Positive),
+            ContactMode::Sliding(SlipDirection::Negative),
+            ContactMode::Separated,
+        ];
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
+        let mut solved = 0;
+        for combination in 0..4usize.pow(FINGERS as u32) {
+            let mut state = base;
+            for i in 0..FINGERS {
+                state.modes[i] = modes[(combination >> (2 * i)) & 3];
+            }
+            let e = {
+                let mut e = Evaluation::zeroed();
+                state_kinematics_into(&model, &state, &mut e);
+                e
+            };
+            let mut minv = [Matrix3::zeros(); FINGERS];
+            let minv_object = inverse_masses(&model, &state, &e.finger_dynamics, &mut minv)
+                .expect("the fingers' mass matrices are regular");
+            let active = active_rows(&model, &state);
+            if active.n == 0 {
+                continue;
+            }
+            let mut rhs = [0.0; SLOTS];
+            for r in rhs.iter_mut().take(active.n) {
+                *r = next();
+            }
+            let start = Coordinates::from_fn(|_, _| next());
+            let mut by_blocks = start;
+            let inputs = (&minv, &minv_object, &e.contacts, &active, &rhs);
+            let x_blocks = solve_blocks(inputs, &mut by_blocks)
+                .unwrap_or_else(|| panic!("modes {:?}: a block is singular", state.modes));
+            let mut by_schur = start;
+            let x_schur =
+                solve_schur(inputs, &mut by_schur).expect("the grasp's rows are independent");
+            let scale = x_schur[..active.n]
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            for r in 0..active.n {
+                assert!(
+                    (x_blocks[r] - x_schur[r]).abs() <= 1e-11 * scale,
+                    "modes {:?}: multiplier {r}: {} by blocks, {} by the Schur complement",
+                    state.modes,
+                    x_blocks[r],
+                    x_schur[r]
+                );
+            }
+            let change = (by_schur - start).amax();
+            assert!(
+                (by_blocks - by_schur).amax() <= 1e-11 * change,
+                "modes {:?}: the targets differ by {:e} (change {change:e})",
+                state.modes,
+                (by_blocks - by_schur).amax()
+            );
+            solved += 1;
+        }
+        assert_eq!(solved, 4usize.pow(FINGERS as u32) - 1);
+    }
+
+    /// A locked finger (its inverse mass zero) whose contact is active has a singular block:
+    /// the elimination declines, and the full Schur complement, regular through the object,
+    /// solves the system.
+    #[test]
+    fn a_singular_finger_block_falls_back_to_the_full_schur_complement() {
+        let (model, mut state) = moving_grasp();
+        state.locked[0] = true;
+        let mut e = Evaluation::zeroed();
+        state_kinematics_into(&model, &state, &mut e);
+        let mut minv = [Matrix3::zeros(); FINGERS];
+        let minv_object = inverse_masses(&model, &state, &e.finger_dynamics, &mut minv)
+            .expect("the fingers' mass matrices are regular");
+        let mut active = Active::none();
+        active.push(0, None);
+        active.push(1, None);
+        let rhs = [1.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let mut target = Coordinates::zeros();
+        let inputs = (&minv, &minv_object, &e.contacts, &active, &rhs);
+        assert!(solve_blocks(inputs, &mut target).is_none());
+        assert_eq!(
+            target,
+            Coordinates::zeros(),
+            "a declined elimination leaves the target"
+        );
+        let x = solve_constraints(
+            &minv,
+            &minv_object,
+            &e.contacts,
+            &active,
+            &rhs,
+            0.0,
+            &mut target,
+        )
+        .expect("the object makes the system regular");
+        // The object's change satisfies both rows: a_r · Δ = −rhs_r ... with the finger locked,
+        // the rows see the object's part of the change only.
+        let delta = target.fixed_rows::<3>(OBJECT).into_owned();
+        for r in 0..2 {
+            let row = active.row(&e.contacts, r);
+            assert!(
+                (row.object.dot(&delta) + rhs[r]).abs() < 1e-12,
+                "row {r}: {x:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn symmetric_inverse_is_the_cofactor_inverse_to_the_bit() {
+        let mut next = uniform(0x2545_f491_4f6c_dd1d);
         for _ in 0..10_000 {
             let a = Matrix3::from_fn(|_, _| next());
             // Symmetric positive definite, scaled like a finger's mass matrix.
