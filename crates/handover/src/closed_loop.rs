@@ -7,7 +7,7 @@
 //! energy sliding dissipates, and the damping dissipation W of eq. 25).
 
 use crate::control::{ControlOutput, GraspController};
-use crate::dynamics::{self, DynamicsError, Evaluation};
+use crate::dynamics::{self, DynamicsError, Evaluation, Frames};
 use crate::model::{Hand, Model, DOF, FINGERS};
 use crate::state::{Coordinates, State};
 use nalgebra::{SVector, Vector3};
@@ -82,7 +82,18 @@ impl ClosedLoop {
         hands: &[GraspController; 2],
         state: &State,
     ) -> Result<(), DynamicsError> {
-        dynamics::state_kinematics_into(model, state, &mut self.evaluation);
+        self.evaluate_frames(model, hands, state, Frames::All)
+    }
+
+    /// [`evaluate`](Self::evaluate) with the contact frames of `frames` only.
+    pub fn evaluate_frames(
+        &mut self,
+        model: &Model,
+        hands: &[GraspController; 2],
+        state: &State,
+        frames: Frames,
+    ) -> Result<(), DynamicsError> {
+        dynamics::state_frames_into(model, state, frames, &mut self.evaluation);
         let m = [
             state.hand_measurement(Hand::Giver),
             state.hand_measurement(Hand::Receiver),
@@ -124,6 +135,13 @@ impl ClosedLoop {
     #[inline]
     pub fn derivative(&self, state: &State) -> Vector {
         let mut dy = Vector::zeros();
+        self.derivative_into(state, &mut dy);
+        dy
+    }
+
+    /// [`derivative`](Self::derivative) written into `dy`.
+    #[inline]
+    pub fn derivative_into(&self, state: &State, dy: &mut Vector) {
         dy.fixed_rows_mut::<DOF>(0).copy_from(&state.velocity);
         dy.fixed_rows_mut::<DOF>(DOF)
             .copy_from(&self.evaluation.acceleration);
@@ -136,7 +154,6 @@ impl ClosedLoop {
         dy[WORK] = work;
         dy[FRICTION] = self.evaluation.friction_power;
         dy[DAMPING] = self.damping_power;
-        dy
     }
 }
 
@@ -150,9 +167,29 @@ pub fn vector_field(
     y: &Vector,
     workspace: &mut ClosedLoop,
 ) -> Result<Vector, DynamicsError> {
+    let mut dy = Vector::zeros();
+    vector_field_into(model, hands, base, t, y, Frames::All, workspace, &mut dy)?;
+    Ok(dy)
+}
+
+/// [`vector_field`] writing ẏ into `dy`, with the contact frames of `frames` only in the
+/// evaluation (an integrator's inner stages need the touching fingers' only).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn vector_field_into(
+    model: &Model,
+    hands: &[GraspController; 2],
+    base: &State,
+    t: f64,
+    y: &Vector,
+    frames: Frames,
+    workspace: &mut ClosedLoop,
+    dy: &mut Vector,
+) -> Result<(), DynamicsError> {
     let s = state_at(base, t, y);
-    workspace.evaluate(model, hands, &s)?;
-    Ok(workspace.derivative(&s))
+    workspace.evaluate_frames(model, hands, &s, frames)?;
+    workspace.derivative_into(&s, dy);
+    Ok(())
 }
 
 /// The integrated vector of `state` with the quadratures `quadrature`.

@@ -73,6 +73,18 @@ pub struct Step<const N: usize> {
 }
 
 impl<const N: usize> Step<N> {
+    /// A step with every field zero, to be written by [`dopri5_step_into`].
+    pub fn zeroed() -> Self {
+        Step {
+            t0: 0.0,
+            h: 0.0,
+            y1: SVector::zeros(),
+            dy1: SVector::zeros(),
+            error: 0.0,
+            dense: [SVector::zeros(); 5],
+        }
+    }
+
     /// The dense-output state at time `t` within the step (4th order).
     pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
         let s = (t - self.t0) / self.h;
@@ -97,20 +109,52 @@ pub fn dopri5_step<const N: usize, E>(
     h: f64,
     tol: &Tolerance<N>,
 ) -> Result<Step<N>, E> {
-    let k1 = *dy0;
-    let k2 = f(t0 + C2 * h, &(y0 + k1 * (h * A21)))?;
-    let k3 = f(t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h))?;
-    let k4 = f(t0 + C4 * h, &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h))?;
-    let k5 = f(
+    let mut step = Step::zeroed();
+    let mut g = |t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>| -> Result<(), E> {
+        *dy = f(t, y)?;
+        Ok(())
+    };
+    dopri5_step_into(&mut g, t0, y0, dy0, h, tol, &mut step)?;
+    Ok(step)
+}
+
+/// [`dopri5_step`] with a vector field `f(t, y, ẏ)` that writes ẏ in place, written into `step`
+/// (no copies of the stages or of the step).
+pub fn dopri5_step_into<const N: usize, E>(
+    f: &mut impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>) -> Result<(), E>,
+    t0: f64,
+    y0: &SVector<f64, N>,
+    dy0: &SVector<f64, N>,
+    h: f64,
+    tol: &Tolerance<N>,
+    step: &mut Step<N>,
+) -> Result<(), E> {
+    let k1 = dy0;
+    let mut k2 = SVector::zeros();
+    let mut k3 = SVector::zeros();
+    let mut k4 = SVector::zeros();
+    let mut k5 = SVector::zeros();
+    let mut k6 = SVector::zeros();
+    f(t0 + C2 * h, &(y0 + k1 * (h * A21)), &mut k2)?;
+    f(t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h), &mut k3)?;
+    f(
+        t0 + C4 * h,
+        &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h),
+        &mut k4,
+    )?;
+    f(
         t0 + C5 * h,
         &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
+        &mut k5,
     )?;
-    let k6 = f(
+    f(
         t0 + h,
         &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
+        &mut k6,
     )?;
-    let y1 = y0 + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
-    let k7 = f(t0 + h, &y1)?;
+    step.y1 = y0 + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+    f(t0 + h, &step.y1, &mut step.dy1)?;
+    let (y1, k7) = (&step.y1, &step.dy1);
     let err = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
     let mut sum = 0.0;
     for k in 0..N {
@@ -123,18 +167,15 @@ pub fn dopri5_step<const N: usize, E>(
     let r3 = k1 * h - r2;
     let r4 = r2 - k7 * h - r3;
     let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
-    Ok(Step {
-        t0,
-        h,
-        y1,
-        dy1: k7,
-        error: if error.is_finite() {
-            error
-        } else {
-            f64::INFINITY
-        },
-        dense: [*y0, r2, r3, r4, r5],
-    })
+    step.dense = [*y0, r2, r3, r4, r5];
+    step.t0 = t0;
+    step.h = h;
+    step.error = if error.is_finite() {
+        error
+    } else {
+        f64::INFINITY
+    };
+    Ok(())
 }
 
 /// The step-size factor for the next step after a step with scaled error `error`

@@ -10,5 +10,6 @@ pub use contact::{
 pub use solve::{
     constraint_violation, evaluate, evaluate_into, kinematics_stage, kinematics_stage_into,
     kinetic_energy, potential_energy, project, project_position, project_velocity, solve_into,
-    state_kinematics_into, state_stage, DynamicsError, Evaluation, SLOTS,
+    state_frames_into, state_kinematics_into, state_stage, DynamicsError, Evaluation, Frames,
+    SLOTS,
 };

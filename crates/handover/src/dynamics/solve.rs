@@ -113,7 +113,15 @@ pub fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e:
             i,
         )))
     });
-    stage_into(model, x, v, &[false; FINGERS], &features, e);
+    stage_into(
+        model,
+        x,
+        v,
+        &[false; FINGERS],
+        &features,
+        &[false; FINGERS],
+        e,
+    );
 }
 
 /// The stage-1 and stage-2 quantities of `state`: each touching contact's frame on its feature,
@@ -134,16 +142,34 @@ pub fn state_stage(
 /// The stages 1 and 2 of `state` into `e`, as [`state_stage`]: a locked finger's kinematics and
 /// dynamics are kept from the last evaluation into `e` when it is still at the same joint angles.
 pub fn state_kinematics_into(model: &Model, state: &State, e: &mut Evaluation) {
+    state_frames_into(model, state, Frames::All, e);
+}
+
+/// Which contact frames an evaluation computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Frames {
+    /// Every finger's (what the guards, the clearances and the records read).
+    All,
+    /// The touching fingers' only: the constrained solve reads no other. The separated fingers'
+    /// frames in the evaluation are left as they were (an integrator's inner stages, whose
+    /// guards and clearances nobody reads).
+    Touching,
+}
+
+/// [`state_kinematics_into`] with the contact frames of `frames` only.
+pub fn state_frames_into(model: &Model, state: &State, frames: Frames, e: &mut Evaluation) {
     // A locked finger cannot strike the object: its frame stays on its last feature.
     let features = std::array::from_fn(|i| {
         (state.modes[i].touching() || state.locked[i]).then_some(state.features[i])
     });
+    let skip = std::array::from_fn(|i| frames == Frames::Touching && !state.modes[i].touching());
     stage_into(
         model,
         &state.position,
         &state.velocity,
         &state.locked,
         &features,
+        &skip,
         e,
     );
 }
@@ -154,6 +180,7 @@ fn stage_into(
     v: &Coordinates,
     locked: &[bool; FINGERS],
     features: &[Option<crate::model::Feature>; FINGERS],
+    skip_frame: &[bool; FINGERS],
     e: &mut Evaluation,
 ) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
@@ -174,6 +201,9 @@ fn stage_into(
                 &mut e.finger_dynamics[i],
             );
             e.locked_at[i] = resting.then_some(q);
+        }
+        if skip_frame[i] {
+            continue;
         }
         e.contacts[i] = contact_frame_with(
             model,

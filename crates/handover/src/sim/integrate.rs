@@ -7,14 +7,18 @@ use super::locate::StepEnd;
 use super::project::Projection;
 use super::run_state::Stepper;
 use super::{publish, Observer, Simulation};
-use crate::closed_loop::{quadrature_of, state_at, vector_field, vector_of, Vector, N};
+use crate::closed_loop::{quadrature_of, state_at, vector_field_into, vector_of, Vector, N};
 use crate::contact::{GuardInputs, GuardValues};
-use crate::dynamics::DynamicsError;
-use crate::integrate::{dopri5_step, step_factor, Step};
+use crate::dynamics::{DynamicsError, Frames};
+use crate::integrate::{dopri5_step_into, step_factor, Step};
 
 /// Size of the first step of a segment, and the most a step may be after the vector field
 /// changed [s].
 const RESTART_STEP: f64 = 1e-4;
+
+/// Evaluations of one Dormand–Prince step (its first stage is the last one of the step before);
+/// the last of them is at the step's end.
+const STAGES: u64 = 6;
 
 /// An accepted step.
 #[derive(Debug, Clone, Copy)]
@@ -30,6 +34,16 @@ pub(super) struct Accepted {
 }
 
 impl Accepted {
+    /// An accepted step with every field zero, to be written by [`attempt`].
+    pub fn zeroed() -> Self {
+        Accepted {
+            step: Step::zeroed(),
+            size: 0.0,
+            lands: false,
+            t1: 0.0,
+        }
+    }
+
     /// The state at the step's end (with the discrete state of `sim`).
     pub fn end_state(&self, sim: &Simulation) -> crate::state::State {
         state_at(&sim.data.state, self.t1, &self.step.y1)
@@ -61,40 +75,43 @@ pub(super) fn stepper(sim: &Simulation) -> &Stepper {
         .expect("a segment starts its stepper before its first step")
 }
 
-/// One step towards `bound`: the accepted step, or None when it failed the tolerance (the next
-/// try is smaller).
-pub(super) fn attempt(sim: &mut Simulation, bound: f64) -> Result<Option<Accepted>, SimError> {
+/// One step towards `bound`, written into `acc`: true when it was accepted, false when it failed
+/// the tolerance (the next try is smaller).
+pub(super) fn attempt(
+    sim: &mut Simulation,
+    bound: f64,
+    acc: &mut Accepted,
+) -> Result<bool, SimError> {
     let t = sim.data.state.time;
     let mut size = stepper(sim).step_size.min(sim.options.max_step);
     let lands = t + size >= bound - 1e-13;
     if lands {
         size = bound - t;
     }
-    let step = dopri5(sim, size)?;
+    dopri5(sim, size, &mut acc.step)?;
+    let step = &acc.step;
     if step.error > 1.0 {
         sim.data.stats.rejected += 1;
         let h = size * step_factor(step.error).min(0.9);
         if h < 1e-13 {
-            return Err(diverged_step(sim, &step));
+            return Err(diverged_step(sim, step));
         }
         if let Some(s) = sim.data.stepper.as_mut() {
             s.step_size = h;
         }
-        return Ok(None);
+        return Ok(false);
     }
     sim.data.stats.steps += 1;
-    let t1 = if lands { bound } else { step.t1() };
-    Ok(Some(Accepted {
-        step,
-        size,
-        lands,
-        t1,
-    }))
+    acc.t1 = if lands { bound } else { step.t1() };
+    acc.size = size;
+    acc.lands = lands;
+    Ok(true)
 }
 
-/// One Dormand–Prince step of size h from the current state (y and ẏ from the stepper); its last
-/// stage, evaluated at the step's end, stays in the workspace ([`last_stage`]).
-fn dopri5(sim: &mut Simulation, h: f64) -> Result<Step<N>, SimError> {
+/// One Dormand–Prince step of size h from the current state (y and ẏ from the stepper), written
+/// into `out`; its last stage, evaluated at the step's end, stays in the workspace
+/// ([`last_stage`]).
+fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimError> {
     let model = &sim.model;
     let hands = &sim.data.hands;
     let base = &sim.data.state;
@@ -107,13 +124,24 @@ fn dopri5(sim: &mut Simulation, h: f64) -> Result<Step<N>, SimError> {
     let (y, dy) = (&st.y, &st.dy);
     let workspace = &mut sim.workspace.closed_loop;
     let mut evaluations = 0;
-    let mut f = |t: f64, y: &Vector| -> Result<Vector, DynamicsError> {
+    let mut f = |t: f64, y: &Vector, dy: &mut Vector| -> Result<(), DynamicsError> {
         evaluations += 1;
-        vector_field(model, hands, base, t, y, workspace)
+        // The inner stages need the touching fingers' contact frames only; the last (the
+        // step's end, whose guards and clearances are read) computes them all.
+        let frames = if evaluations < STAGES {
+            Frames::Touching
+        } else {
+            Frames::All
+        };
+        vector_field_into(model, hands, base, t, y, frames, workspace, dy)
     };
-    let step = dopri5_step(&mut f, t, y, dy, h, &sim.workspace.tolerance)?;
+    dopri5_step_into(&mut f, t, y, dy, h, &sim.workspace.tolerance, out)?;
+    debug_assert_eq!(
+        evaluations, STAGES,
+        "a Dormand–Prince step evaluates six stages"
+    );
     sim.data.stats.evaluations += evaluations;
-    Ok(step)
+    Ok(())
 }
 
 /// The closed loop at the accepted step's end (its last stage), until the step is redone to end
@@ -133,7 +161,8 @@ pub(super) fn advance(
     let t = sim.data.state.time;
     let y1 = match end.event_time {
         Some(te) => {
-            let short = dopri5(sim, te - t)?;
+            let mut short = Step::zeroed();
+            dopri5(sim, te - t, &mut short)?;
             publish::samples(sim, Some(&acc.step), te, obs)?;
             short.y1
         }

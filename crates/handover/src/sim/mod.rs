@@ -159,9 +159,11 @@ impl Simulation {
     fn step(&mut self, obs: &mut dyn Observer) -> Result<Option<Termination>, SimError> {
         options::check_budgets(self)?;
         let bound = time_events::next(self);
-        let Some(step) = integrate::attempt(self, bound)? else {
+        // Written in place by the attempt (a step is some 2 kB: not returned by value).
+        let mut step = integrate::Accepted::zeroed();
+        if !integrate::attempt(self, bound, &mut step)? {
             return Ok(None); // rejected: retried with a smaller size
-        };
+        }
         let end = locate::first_event(self, &step)?;
         integrate::advance(self, &step, &end, obs)?;
         let projection = project::onto_constraints(self, &end)?;
