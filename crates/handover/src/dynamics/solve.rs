@@ -19,7 +19,9 @@
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
 use super::contact::{contact_frame_with, ContactFrame, Row};
-use crate::model::{FingerDynamics, FingerKinematics, Model, FINGERS, OBJECT};
+use crate::model::{
+    Directions, FingerDynamics, FingerKinematics, LinkDirections, Model, FINGERS, OBJECT,
+};
 use crate::state::{ContactMode, Coordinates, State};
 use nalgebra::{Matrix2x3, Matrix3, SVector, Vector2, Vector3};
 
@@ -58,6 +60,11 @@ pub struct Evaluation {
     /// Joint angles at which a locked finger's kinematics and dynamics were last computed
     /// (they do not change while it stays locked there).
     locked_at: [Option<Vector3<f64>>; FINGERS],
+    /// Each finger's link directions at its last evaluation with every frame
+    /// ([`Frames::All`]), from which the inner stages ([`Frames::Touching`]) rotate theirs.
+    link_reference: [LinkDirections; FINGERS],
+    /// The object's angle θ_o [rad] at that evaluation and [cos θ_o, sin θ_o].
+    object_reference: (f64, Vector2<f64>),
 }
 
 impl Evaluation {
@@ -85,6 +92,8 @@ impl Evaluation {
             tangential_force: [0.0; FINGERS],
             friction_power: 0.0,
             locked_at: [None; FINGERS],
+            link_reference: [LinkDirections::zero(); FINGERS],
+            object_reference: (0.0, Vector2::new(1.0, 0.0)),
         }
     }
 }
@@ -119,7 +128,7 @@ pub fn kinematics_stage_into(model: &Model, x: &Coordinates, v: &Coordinates, e:
         v,
         &[false; FINGERS],
         &features,
-        &[false; FINGERS],
+        (Frames::All, &[true; FINGERS]),
         e,
     );
 }
@@ -152,7 +161,9 @@ pub enum Frames {
     All,
     /// The touching fingers' only: the constrained solve reads no other. The separated fingers'
     /// frames in the evaluation are left as they were (an integrator's inner stages, whose
-    /// guards and clearances nobody reads).
+    /// guards and clearances nobody reads). The link and object directions are rotated from
+    /// those of the last evaluation with every frame by the small differences of angle
+    /// ([`crate::model::finger::NEAR_ANGLE`]; afresh beyond it), to a unit in the last place.
     Touching,
 }
 
@@ -162,14 +173,14 @@ pub fn state_frames_into(model: &Model, state: &State, frames: Frames, e: &mut E
     let features = std::array::from_fn(|i| {
         (state.modes[i].touching() || state.locked[i]).then_some(state.features[i])
     });
-    let skip = std::array::from_fn(|i| frames == Frames::Touching && !state.modes[i].touching());
+    let touching = state.modes.map(|m| m.touching());
     stage_into(
         model,
         &state.position,
         &state.velocity,
         &state.locked,
         &features,
-        &skip,
+        (frames, &touching),
         e,
     );
 }
@@ -180,12 +191,23 @@ fn stage_into(
     v: &Coordinates,
     locked: &[bool; FINGERS],
     features: &[Option<crate::model::Feature>; FINGERS],
-    skip_frame: &[bool; FINGERS],
+    (frames, touching): (Frames, &[bool; FINGERS]),
     e: &mut Evaluation,
 ) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
-    let sc = crate::model::finger::sin_cos(pose.z);
+    // An evaluation with every frame takes its sines and cosines afresh and keeps them as the
+    // reference; an inner stage rotates the reference's by its small differences of angle.
+    let exact = frames == Frames::All;
+    let sc = if exact {
+        let sc = crate::model::finger::sin_cos(pose.z);
+        e.object_reference = (pose.z, Vector2::new(sc.1, sc.0));
+        sc
+    } else {
+        let (angle, u) = e.object_reference;
+        let u = crate::model::finger::rotated(&u, angle, pose.z);
+        (u.y, u.x)
+    };
     for i in 0..FINGERS {
         let q = x.fixed_rows::<3>(3 * i).into_owned();
         let qd = v.fixed_rows::<3>(3 * i).into_owned();
@@ -193,16 +215,21 @@ fn stage_into(
         let resting = locked[i] && qd.x == 0.0 && qd.y == 0.0 && qd.z == 0.0;
         let cached = resting && e.locked_at[i] == Some(q);
         if !cached {
-            model.fingers[i].evaluate_into(
+            model.fingers[i].evaluate_near_into(
                 &q,
                 &qd,
                 model.gravity,
+                if exact {
+                    Directions::Fresh(&mut e.link_reference[i])
+                } else {
+                    Directions::Near(&e.link_reference[i])
+                },
                 &mut e.kinematics[i],
                 &mut e.finger_dynamics[i],
             );
             e.locked_at[i] = resting.then_some(q);
         }
-        if skip_frame[i] {
+        if !exact && !touching[i] {
             continue;
         }
         e.contacts[i] = contact_frame_with(

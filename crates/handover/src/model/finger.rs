@@ -90,6 +90,66 @@ pub fn sin_cos(a: f64) -> (f64, f64) {
     libm::sincos(a)
 }
 
+/// Link angles α_j [rad] of an evaluation and their unit vectors [cos α_j, sin α_j], from which an
+/// evaluation at nearby angles rotates its own ([`Finger::evaluate_near_into`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkDirections {
+    /// α_j [rad].
+    pub angles: [f64; JOINTS],
+    /// [cos α_j, sin α_j].
+    pub dirs: [Vector2<f64>; JOINTS],
+}
+
+impl LinkDirections {
+    /// The directions at α = 0.
+    pub fn zero() -> Self {
+        LinkDirections {
+            angles: [0.0; JOINTS],
+            dirs: [Vector2::new(1.0, 0.0); JOINTS],
+        }
+    }
+}
+
+/// Where [`Finger::evaluate_near_into`] takes its link directions from.
+#[derive(Debug)]
+pub enum Directions<'a> {
+    /// Evaluated afresh, and kept here.
+    Fresh(&'a mut LinkDirections),
+    /// Rotated from these.
+    Near(&'a LinkDirections),
+}
+
+/// Largest angle [rad] by which a direction is rotated from a reference instead of evaluated
+/// afresh: there the series of [`rotated`] are exact to far below a unit in the last place
+/// (their first omitted terms are δ⁹/9! and δ¹⁰/10!, below 5e-18).
+pub const NEAR_ANGLE: f64 = 0.05;
+
+/// (sin δ, cos δ − 1) of a small angle δ (|δ| ≤ [`NEAR_ANGLE`]) by their Taylor series.
+#[inline(always)]
+fn small_sin_cosm1(d: f64) -> (f64, f64) {
+    let z = d * d;
+    let s = d
+        * (1.0
+            - z * (1.0 / 6.0)
+                * (1.0 - z * (1.0 / 20.0) * (1.0 - z * (1.0 / 42.0) * (1.0 - z * (1.0 / 72.0)))));
+    let cm1 =
+        -z * 0.5 * (1.0 - z * (1.0 / 12.0) * (1.0 - z * (1.0 / 30.0) * (1.0 - z * (1.0 / 56.0))));
+    (s, cm1)
+}
+
+/// The unit vector of angle `angle` from the unit vector `u` of angle `reference`: rotated by
+/// the difference when it is within [`NEAR_ANGLE`], evaluated afresh otherwise.
+#[inline(always)]
+pub(crate) fn rotated(u: &Vector2<f64>, reference: f64, angle: f64) -> Vector2<f64> {
+    let d = angle - reference;
+    if d.abs() > NEAR_ANGLE {
+        return dir(angle);
+    }
+    let (s, cm1) = small_sin_cosm1(d);
+    // R(δ) u = u + (cos δ − 1) u + sin δ u⊥, the small terms summed before u.
+    Vector2::new(u.x + (cm1 * u.x - s * u.y), u.y + (cm1 * u.y + s * u.x))
+}
+
 #[inline]
 fn perp(v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(-v.y, v.x)
@@ -307,7 +367,37 @@ impl Finger {
         kinematics: &mut FingerKinematics,
         dynamics: &mut FingerDynamics,
     ) {
-        let u = dirs(q);
+        let mut kept = LinkDirections::zero();
+        let fresh = Directions::Fresh(&mut kept);
+        self.evaluate_near_into(q, qd, gravity, fresh, kinematics, dynamics);
+    }
+
+    /// [`evaluate_into`](Self::evaluate_into) with the link directions evaluated afresh and kept
+    /// ([`Directions::Fresh`]), or rotated from a reference by the small differences of the link
+    /// angles ([`Directions::Near`]: within [`NEAR_ANGLE`], afresh beyond it): the same
+    /// quantities to a unit in the last place, for a few operations per link in place of a sine
+    /// and a cosine.
+    #[inline]
+    pub fn evaluate_near_into(
+        &self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        gravity: f64,
+        directions: Directions,
+        kinematics: &mut FingerKinematics,
+        dynamics: &mut FingerDynamics,
+    ) {
+        let a = absolute(q);
+        let u = match directions {
+            Directions::Fresh(kept) => {
+                let u = [dir(a[0]), dir(a[1]), dir(a[2])];
+                *kept = LinkDirections { angles: a, dirs: u };
+                u
+            }
+            Directions::Near(reference) => {
+                std::array::from_fn(|j| rotated(&reference.dirs[j], reference.angles[j], a[j]))
+            }
+        };
         *kinematics = self.kinematics_with(&u, q, qd);
         *dynamics = self.dynamics_with(&u, qd, gravity);
     }
@@ -466,7 +556,7 @@ pub struct IkError {
 
 #[cfg(test)]
 mod tests {
-    use super::sin_cos;
+    use super::{dir, rotated, sin_cos, NEAR_ANGLE};
 
     /// Distance in units of the last place between two finite doubles of the same sign.
     fn ulps(a: f64, b: f64) -> u64 {
@@ -529,6 +619,45 @@ mod tests {
         for a in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let (s, c) = sin_cos(a);
             assert!(s.is_nan() && c.is_nan());
+        }
+    }
+
+    /// A direction rotated from a reference by up to [`NEAR_ANGLE`] is the direction evaluated
+    /// afresh to within two units in the last place (absolutely, 2.3e-16: each component is at
+    /// most 1), of unit length to the same; beyond [`NEAR_ANGLE`] it is evaluated afresh, bit
+    /// for bit; a zero difference returns the reference itself.
+    #[test]
+    fn rotated_directions_are_the_directions_to_round_off() {
+        let mut seed = 0x5851_f42d_4c95_7f2du64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for _ in 0..200_000 {
+            let reference = 20.0 * next() - 10.0;
+            let d = NEAR_ANGLE * (2.0 * next() - 1.0);
+            let u = dir(reference);
+            let r = rotated(&u, reference, reference + d);
+            let exact = dir(reference + d);
+            let error = (r - exact).amax();
+            worst = worst.max(error);
+            assert!(
+                error <= 2.0 * f64::EPSILON,
+                "α = {reference}, δ = {d:e}: {r} against {exact}"
+            );
+            assert!((r.norm() - 1.0).abs() <= 2.0 * f64::EPSILON);
+            assert_eq!(rotated(&u, reference, reference), u);
+        }
+        assert!(
+            worst > 0.0,
+            "the two differ somewhere: the comparison is live"
+        );
+        for d in [0.0501, -0.06, 1.0, -3.0] {
+            let r = rotated(&dir(0.3), 0.3, 0.3 + d);
+            assert_eq!(r, dir(0.3 + d), "δ = {d}: evaluated afresh");
         }
     }
 }

@@ -4,7 +4,10 @@
 pub mod finger;
 pub mod object;
 
-pub use finger::{Elbow, Finger, FingerDynamics, FingerKinematics, IkError, Link, JOINTS};
+pub use finger::{
+    Directions, Elbow, Finger, FingerDynamics, FingerKinematics, IkError, Link, LinkDirections,
+    JOINTS,
+};
 pub use object::{Face, Feature, ObjectParams, Polygon, PolygonError, MAX_VERTICES};
 
 use serde::{Deserialize, Serialize};
