@@ -331,6 +331,19 @@ impl Active {
         }
     }
 
+    /// The force column of the r-th active slot: its row, or for a sliding contact's normal
+    /// slot the normal row plus κ times the tangent row.
+    #[inline]
+    fn column(&self, contacts: &[ContactFrame; FINGERS], r: usize) -> Row {
+        match self.kappa[r] {
+            Some(kappa) => {
+                let contact = &contacts[self.slot[r] / 2];
+                contact.normal_row.plus(&contact.tangent_row.scaled(kappa))
+            }
+            None => *self.row(contacts, r),
+        }
+    }
+
     /// A compacted solution written back by slot (zero on the inactive ones).
     #[inline]
     fn by_slot(&self, x: &[f64; SLOTS]) -> SVector<f64, SLOTS> {
@@ -444,20 +457,13 @@ fn solve_blocks(
     while r < active.n {
         let i = active.slot[r] / 2;
         let two = r + 1 < active.n && active.slot[r + 1] / 2 == i;
-        let column = |c: usize| {
-            let contact = &contacts[i];
-            match active.kappa[c] {
-                Some(kappa) => contact.normal_row.plus(&contact.tangent_row.scaled(kappa)),
-                None => *active.row(contacts, c),
-            }
-        };
         let a0 = active.row(contacts, r);
-        let c0 = column(r);
+        let c0 = active.column(contacts, r);
         let f0 = minv[i] * c0.finger;
         finger_cols[r] = f0;
         if two {
             let a1 = active.row(contacts, r + 1);
-            let c1 = column(r + 1);
+            let c1 = active.column(contacts, r + 1);
             let f1 = minv[i] * c1.finger;
             finger_cols[r + 1] = f1;
             let (d00, d01) = (a0.finger.dot(&f0), a0.finger.dot(&f1));
@@ -568,11 +574,7 @@ fn schur_of<const M: usize>(
     let slot = |r: usize| if M == SLOTS { r } else { active.slot[r] };
     let rows: [&Row; M] = std::array::from_fn(|c| active.row(contacts, c));
     for c in 0..M {
-        let contact = &contacts[slot(c) / 2];
-        let col = match active.kappa[c] {
-            Some(kappa) => contact.normal_row.plus(&contact.tangent_row.scaled(kappa)),
-            None => *rows[c],
-        };
+        let col = active.column(contacts, c);
         s.finger_cols[c] = minv[slot(c) / 2] * col.finger;
         s.object_cols[c] = minv_object.component_mul(&col.object);
         s.symmetric &= active.kappa[c].is_none() || col == *rows[c];
