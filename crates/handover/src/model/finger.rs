@@ -416,6 +416,12 @@ impl Finger {
         )
     }
 
+    /// M(q), C(q, q̇) q̇ and g(q) in closed form from the link directions: the entries of
+    /// Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj), Σ_j m_j J_cjᵀ J̇_cj q̇ and Σ_j m_j g J_cjᵀ [0 1]ᵀ
+    /// written out in the cosines c_ab = u_a·u_b and sines s_ab = u_a × u_b of the differences
+    /// of the link angles (docs/model.md, "Finger dynamics"), about a third of the operations of
+    /// the Jacobian products ([`Self::mass_matrix`], [`Self::coriolis_matrix`], which the tests
+    /// hold it to).
     #[inline]
     fn dynamics_with(
         &self,
@@ -423,40 +429,52 @@ impl Finger {
         qd: &Vector3<f64>,
         gravity: f64,
     ) -> FingerDynamics {
+        let [l0, l1, l2] = &self.links;
+        let (m1, m2) = (l1.mass, l2.mass);
+        let (r0, r1, r2) = (l0.com_offset, l1.com_offset, l2.com_offset);
+        // The configuration-independent inertias (the diagonal sums) and couplings.
+        let a2 = m2 * r2 * r2 + l2.inertia;
+        let a1 = m1 * r1 * r1 + l1.inertia + m2 * l1.length * l1.length + a2;
+        let a0 = l0.mass * r0 * r0 + l0.inertia + (m1 + m2) * l0.length * l0.length + a1;
+        let b01 = (m1 * r1 + m2 * l1.length) * l0.length;
+        let b02 = m2 * r2 * l0.length;
+        let b12 = m2 * r2 * l1.length;
+        // cos and sin of α_b − α_a.
+        let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
+        let (c01, c02, c12) = (u[0].dot(&u[1]), u[0].dot(&u[2]), u[1].dot(&u[2]));
+        let (s01, s02, s12) = (
+            cross(&u[0], &u[1]),
+            cross(&u[0], &u[2]),
+            cross(&u[1], &u[2]),
+        );
+        let (k01, k02, k12) = (b01 * c01, b02 * c02, b12 * c12);
+        let m22 = a2;
+        let m12 = a2 + k12;
+        let m11 = a1 + 2.0 * k12;
+        let m02 = m12 + k02;
+        let m01 = m11 + k01 + k02;
+        let m00 = a0 + 2.0 * (k01 + k02 + k12);
+        let mass = Matrix3::new(
+            m00, m01, m02, //
+            m01, m11, m12, //
+            m02, m12, m22,
+        );
+        // Squared absolute link rates.
         let ad = absolute(qd);
-        let l = &self.links;
-        let cols = self.com_columns(u);
-        // Centripetal accelerations of the centres of mass, J̇_cj q̇.
         let w = [ad[0] * ad[0], ad[1] * ad[1], ad[2] * ad[2]];
-        let j1 = -l[0].length * w[0] * u[0];
-        let j2 = j1 - l[1].length * w[1] * u[1];
-        let accel = [
-            -l[0].com_offset * w[0] * u[0],
-            j1 - l[1].com_offset * w[1] * u[1],
-            j2 - l[2].com_offset * w[2] * u[2],
-        ];
-        let mut mass = Matrix3::zeros();
-        let mut coriolis = Vector3::zeros();
-        for k in 0..JOINTS {
-            for m in k..JOINTS {
-                let mut v = 0.0;
-                for j in m..JOINTS {
-                    v += l[j].mass * cols[j][k].dot(&cols[j][m]) + l[j].inertia;
-                }
-                mass[(k, m)] = v;
-                mass[(m, k)] = v;
-            }
-            let mut c = 0.0;
-            for j in k..JOINTS {
-                c += l[j].mass * cols[j][k].dot(&accel[j]);
-            }
-            coriolis[k] = c;
-        }
-        let grav = self.gravity_from_columns(&cols, gravity);
+        let (t01, t02, t12) = (b01 * s01, b02 * s02, b12 * s12);
+        let coriolis = Vector3::new(
+            -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1])),
+            (t01 + t02) * w[0] - t12 * (w[2] - w[1]),
+            t02 * w[0] + t12 * w[1],
+        );
+        let g2 = m2 * r2 * u[2].x;
+        let g1 = (m1 * r1 + m2 * l1.length) * u[1].x + g2;
+        let g0 = (l0.mass * r0 + (m1 + m2) * l0.length) * u[0].x + g1;
         FingerDynamics {
             mass,
             coriolis,
-            gravity: grav,
+            gravity: Vector3::new(gravity * g0, gravity * g1, gravity * g2),
         }
     }
 
