@@ -130,6 +130,8 @@ fn summary_has_the_documented_fields() {
         "max_constraint_violation",
         "steps",
         "evaluations",
+        "coast_steps",
+        "coast_evaluations",
         "wall_time_s",
         "scenario",
     ] {

@@ -2,6 +2,8 @@
 //! times, the object pose along the trajectory, the constraint violation), and a sleeping
 //! finger woken by its hand's set points changing.
 
+mod common;
+use common::physical_events;
 use handover::control::HandMode;
 use handover::scenario::Scenario;
 use handover::sim::{EventKind, Observer, Report, Sample, SleepChange};
@@ -18,21 +20,13 @@ impl Observer for Poses {
     }
 }
 
-fn run(sc: &Scenario, sleep: bool) -> (Report, Poses) {
+fn run(sc: &Scenario, sleep: bool, coast: bool) -> (Report, Poses) {
     let mut sim = sc.build().expect("the scenario builds");
     sim.options.sleep = sleep;
+    sim.options.coast = coast;
     let mut poses = Poses::default();
     let report = sim.run(&mut poses);
     (report, poses)
-}
-
-/// The times of every event that is not a sleep event, with its kind.
-fn physical_events(r: &Report) -> Vec<(f64, EventKind)> {
-    r.events
-        .iter()
-        .filter(|e| !matches!(e.kind, EventKind::Sleep { .. }))
-        .map(|e| (e.time, e.kind))
-        .collect()
 }
 
 /// The `robot-giver-initiated` preset, read from its file.
@@ -54,9 +48,12 @@ fn fig1_asleep_at_10s() -> handover::sim::Simulation {
 
 #[test]
 fn sleeping_changes_no_outcome_event_or_object_pose() {
-    for sc in [Scenario::default(), robot_giver_initiated()] {
-        let (awake, poses_awake) = run(&sc, false);
-        let (slept, poses_slept) = run(&sc, true);
+    for (sc, coast) in [Scenario::default(), robot_giver_initiated()]
+        .into_iter()
+        .flat_map(|sc| [(sc.clone(), false), (sc, true)])
+    {
+        let (awake, poses_awake) = run(&sc, false, coast);
+        let (slept, poses_slept) = run(&sc, true, coast);
         assert_eq!(awake.termination, slept.termination, "{}", sc.name);
         let (ea, es) = (physical_events(&awake), physical_events(&slept));
         assert_eq!(ea.len(), es.len(), "{}: the events", sc.name);
@@ -68,7 +65,8 @@ fn sleeping_changes_no_outcome_event_or_object_pose() {
                 sc.name
             );
         }
-        // Both opened giver fingers fall asleep, and the run takes fewer steps.
+        // Both opened giver fingers fall asleep, and the run takes fewer steps: of the main
+        // integration, or (while they coast) of their own.
         let asleep = |r: &Report| {
             r.events
                 .iter()
@@ -85,7 +83,15 @@ fn sleeping_changes_no_outcome_event_or_object_pose() {
         };
         assert_eq!(asleep(&awake), 0);
         assert_eq!(asleep(&slept), 2, "{}", sc.name);
-        assert!(slept.stats.steps < awake.stats.steps, "{}", sc.name);
+        if coast {
+            assert!(
+                slept.stats.coast_steps < awake.stats.coast_steps,
+                "{}",
+                sc.name
+            );
+        } else {
+            assert!(slept.stats.steps < awake.stats.steps, "{}", sc.name);
+        }
         assert!(slept.stats.max_constraint_violation <= 1e-12);
         assert_eq!(poses_awake.0.len(), poses_slept.0.len());
         for ((ta, pa), (ts, ps)) in poses_awake.0.iter().zip(&poses_slept.0) {

@@ -101,8 +101,9 @@ pub fn force_angles(e: &Evaluation, state: &State) -> [f64; FINGERS] {
 /// - `max_force_angle`: the largest |atan(λ_i / f_i)| over the ends of the accepted steps at
 ///   which the contact touched with f_i > 0 (kept by the simulation itself, so it does not depend
 ///   on whether or how often the run records; None for a finger that never touched there) [rad];
-/// - `settle_time`: the instant after which every speed stays below the settle speed, i.e. the
-///   last accepted step's end at which some speed was at or above it; the start time when the
+/// - `settle_time`: the instant after which every speed stays below the settle speed: within
+///   the last accepted step at whose start some speed was at or above it, the instant it fell
+///   below, located on the step's dense output to the event tolerance; the start time when the
 ///   run was at rest throughout; None when the run ended moving or failed [s];
 /// - the key instants are those of the run's events; the mass estimates are the hands' m̂ at the
 ///   end, while their estimators run and they grasp.

@@ -7,6 +7,7 @@ pub mod solve;
 pub use contact::{
     clearance, contact_frame, contact_frame_on, feature_margin, next_feature, ContactFrame, Row,
 };
+pub(crate) use solve::free_acceleration;
 pub use solve::{
     constraint_violation, evaluate, evaluate_into, kinematics_stage, kinematics_stage_into,
     kinetic_energy, potential_energy, project, project_position, project_velocity, solve_into,

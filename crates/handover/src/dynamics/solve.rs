@@ -263,6 +263,17 @@ fn inverse_masses(
     Some(Vector3::new(1.0 / o.mass, 1.0 / o.mass, 1.0 / o.inertia))
 }
 
+/// The acceleration of a finger that touches nothing, q̈ = M⁻¹ (u − C q̇ − g), from its
+/// dynamics and joint torques `torque` (the same arithmetic as the constrained solve's for a
+/// separated finger); None when its mass matrix is singular [rad/s²].
+pub(crate) fn free_acceleration(
+    dynamics: &FingerDynamics,
+    torque: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let minv = symmetric_inverse(&dynamics.mass)?;
+    Some(minv * (torque - dynamics.coriolis - dynamics.gravity))
+}
+
 /// The inverse of a symmetric 3×3 matrix (a finger's mass matrix) by cofactors over the
 /// determinant, None when the determinant is zero: the upper triangle is computed and mirrored
 /// (the entries of the general cofactor formula, six divisions instead of nine).

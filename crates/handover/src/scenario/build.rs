@@ -114,6 +114,7 @@ impl From<&Scenario> for Options {
                 max_rows: s.max_rows,
             },
             sleep: s.sleep,
+            coast: s.coast,
         }
     }
 }

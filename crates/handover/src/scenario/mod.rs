@@ -404,6 +404,9 @@ pub struct SimulationSpec {
     pub max_rows: f64,
     /// Whether fingers at rest under an opened hand, clear of the object, sleep.
     pub sleep: bool,
+    /// Whether the fingers of an opened hand clear of the object coast (are integrated apart,
+    /// by steps of their own).
+    pub coast: bool,
 }
 
 impl Default for ObjectSpec {
@@ -532,6 +535,7 @@ impl Default for SimulationSpec {
             max_steps: o.budgets.max_steps,
             max_rows: o.budgets.max_rows,
             sleep: o.sleep,
+            coast: o.coast,
         }
     }
 }

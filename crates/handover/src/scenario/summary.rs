@@ -65,6 +65,11 @@ pub struct Summary {
     pub steps: u64,
     /// Evaluations of the dynamics.
     pub evaluations: u64,
+    /// Accepted steps of the coasting fingers' own integration (`simulation.coast`).
+    pub coast_steps: u64,
+    /// Evaluations of the coasting fingers' own vector field (their kinematics, dynamics and
+    /// controller only).
+    pub coast_evaluations: u64,
     /// Wall time of the simulation [s].
     pub wall_time_s: f64,
     /// The scenario as it was run (after overrides).
@@ -115,6 +120,8 @@ impl Summary {
             events: m.events,
             steps: m.steps,
             evaluations: m.evaluations,
+            coast_steps: report.stats.coast_steps,
+            coast_evaluations: report.stats.coast_evaluations,
             wall_time_s,
             scenario: scenario.clone(),
         }

@@ -315,6 +315,14 @@ pub struct Stats {
     pub rejected: u64,
     /// Evaluations of the dynamics.
     pub evaluations: u64,
+    /// Accepted steps of the coasting fingers' own integration ([`crate::sim`]'s coasting:
+    /// an opened hand clear of the object, integrated apart).
+    pub coast_steps: u64,
+    /// Rejected steps of the coasting fingers' own integration.
+    pub coast_rejected: u64,
+    /// Evaluations of the coasting fingers' own vector field (their kinematics, dynamics and
+    /// controller only).
+    pub coast_evaluations: u64,
     /// Events applied.
     pub events: u64,
     /// Largest position-level constraint violation found before each projection [m].

@@ -2,6 +2,7 @@
 //! clipped to the next time event, with step-size control; then the state advanced to the
 //! step's end (or to the located event), and the stepper restarted after the step's events.
 
+use super::coast;
 use super::event::SimError;
 use super::locate::StepEnd;
 use super::project::Projection;
@@ -58,12 +59,16 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
     let dy = s.derivative(&sim.data.state);
     let s = sim.evaluate_now()?;
     let guards = guards_at(sim, &sim.data.state, &s);
+    let coasting = coast::fingers(sim, &s);
+    sim.workspace.coast.reset();
     sim.data.stepper = Some(Stepper {
         step_size: h,
         y,
         dy,
         guards,
         next_record: None,
+        coast_step: h,
+        coasting,
     });
     Ok(())
 }
@@ -84,9 +89,19 @@ pub(super) fn attempt(
 ) -> Result<bool, SimError> {
     let t = sim.data.state.time;
     let mut size = stepper(sim).step_size.min(sim.options.max_step);
-    let lands = t + size >= bound - 1e-13;
+    let mut lands = t + size >= bound - 1e-13;
     if lands {
         size = bound - t;
+    }
+    // The coasting fingers first, by their own steps over the step's interval.
+    let coasting = stepper(sim).coasting;
+    sim.workspace.coast.begin(coasting);
+    if sim.workspace.coast.any() {
+        let reached = coast::integrate(sim, t + size)?;
+        if reached < t + size {
+            size = reached - t;
+            lands = false;
+        }
     }
     dopri5(sim, size, &mut acc.step)?;
     let step = &acc.step;
@@ -123,6 +138,8 @@ fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimErro
         .expect("a segment starts its stepper before its first step");
     let (y, dy) = (&st.y, &st.dy);
     let workspace = &mut sim.workspace.closed_loop;
+    let coast = &sim.workspace.coast;
+    let coasting = coast.any();
     let mut evaluations = 0;
     let mut f = |t: f64, y: &Vector, dy: &mut Vector| -> Result<(), DynamicsError> {
         evaluations += 1;
@@ -133,9 +150,22 @@ fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimErro
         } else {
             Frames::All
         };
-        vector_field_into(model, hands, base, t, y, frames, workspace, dy)
+        if coasting {
+            // The coasting fingers where their own integration has them at t.
+            let mut stage = *y;
+            coast.fill(t, &mut stage);
+            vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)
+        } else {
+            vector_field_into(model, hands, base, t, y, frames, workspace, dy)
+        }
     };
-    dopri5_step_into(&mut f, t, y, dy, h, &sim.workspace.tolerance, out)?;
+    if coasting {
+        let tolerance = coast.main_tolerance(&sim.workspace.tolerance);
+        dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out)?;
+        coast.fill(t + h, &mut out.y1);
+    } else {
+        dopri5_step_into(&mut f, t, y, dy, h, &sim.workspace.tolerance, out)?;
+    }
     debug_assert_eq!(
         evaluations, STAGES,
         "a Dormand–Prince step evaluates six stages"
@@ -196,17 +226,40 @@ pub(super) fn restart(
     } else {
         acc.size * step_factor(acc.step.error)
     };
+    let (coast_step, coasted) = {
+        let st = stepper(sim);
+        (st.coast_step, st.coasting)
+    };
     let y = vector_of(&sim.data.state, &sim.data.quadrature);
-    let (dy, mut guards) = if changed || end.event_time.is_some() || projection.moved {
+    let (dy, mut guards, coasting) = if changed || end.event_time.is_some() || projection.moved {
         let s = sim.evaluate_now()?;
         (
             s.derivative(&sim.data.state),
             guards_at(sim, &sim.data.state, &s),
+            coast::fingers(sim, &s),
         )
     } else {
         // First same as last: no projection, or one that moved the state by round-off only
         // (at most 1e-12 m, 1e-10 m/s), far below the tolerance.
-        (acc.step.dy1, end.guards)
+        (
+            acc.step.dy1,
+            end.guards,
+            coast::fingers(sim, last_stage(sim)),
+        )
+    };
+    // The coasting integration goes on into the next step when nothing changed at this one's
+    // end; fingers that begin to coast start from the main step's size, and after a change of
+    // the vector field the coasting steps restart small too.
+    sim.workspace.coast.go_on(
+        !changed && end.event_time.is_none() && coasting == coasted,
+        &sim.data.state,
+    );
+    let coast_step = if coasted.is_none() {
+        step_size
+    } else if changed {
+        coast_step.min(RESTART_STEP)
+    } else {
+        coast_step
     };
     guards.accept_resolved();
     sim.data.stepper = Some(Stepper {
@@ -215,6 +268,8 @@ pub(super) fn restart(
         dy,
         guards,
         next_record,
+        coast_step,
+        coasting,
     });
     Ok(())
 }

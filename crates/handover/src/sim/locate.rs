@@ -59,7 +59,8 @@ fn bisect(
     t1: f64,
 ) -> Result<f64, SimError> {
     let value_at = |sim: &mut Simulation, t: f64| -> Result<GuardValues, SimError> {
-        let y = step.interpolate(t);
+        let mut y = step.interpolate(t);
+        sim.workspace.coast.fill(t, &mut y);
         let s = state_at(&sim.data.state, t, &y);
         let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
         sim.data.stats.evaluations += 1;

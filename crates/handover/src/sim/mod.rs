@@ -8,6 +8,8 @@
 //! 2. [`integrate`]: one Dormand–Prince 5(4) step of the closed loop
 //!    ([`crate::closed_loop`]: the controllers read their hands' measurements inside every
 //!    evaluation), clipped to that bound; a step that fails the tolerance is retried smaller.
+//!    An opened hand clear of the object coasts ([`coast`]): its fingers are integrated first,
+//!    by steps of their own, and the main step reads them from those steps' dense output.
 //! 3. [`locate`]: every guard ([`crate::contact::Guard`]) at the step's end; if one fired, its
 //!    first zero is located on the dense output (to [`Options::event_tolerance`]) and the step
 //!    is redone to end just past it. The step's recorded instants go to the observers.
@@ -24,6 +26,7 @@
 //! The [`Simulation`] holds the static model and options, one [`RunState`] with every mutable
 //! variable of the run, and a workspace of derived quantities only.
 
+mod coast;
 pub mod event;
 mod fork;
 mod integrate;
@@ -65,6 +68,8 @@ struct Workspace {
     record: ClosedLoop,
     /// The integrator's tolerance, from the options at the start of the segment.
     tolerance: Tolerance<N>,
+    /// The coasting fingers' own steps over the current main step.
+    coast: coast::Coast,
 }
 
 /// A simulation: the static model and options, the run's state, and a workspace.
@@ -105,6 +110,7 @@ impl Simulation {
                 closed_loop: ClosedLoop::zeroed(),
                 record: ClosedLoop::zeroed(),
                 tolerance: options.tolerance(),
+                coast: coast::Coast::none(),
             },
             options,
             data,
@@ -190,7 +196,7 @@ impl Simulation {
         let changed = resolve::at_step_end(self, end)?;
         let changed = sleep::at_step_end(self, end, changed)? || changed;
         integrate::restart(self, step, end, changed, projection)?;
-        publish::at_step_end(self, end, obs)
+        publish::at_step_end(self, &step.step, end, obs)
     }
 
     /// The start of a run segment: the initial events on a first run; on a resumed one (set

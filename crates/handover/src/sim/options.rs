@@ -33,6 +33,10 @@ pub struct Options {
     /// Whether fingers at rest under an opened hand, separated and clear of the object, sleep
     /// (see [`super::RunState::sleeping`]).
     pub sleep: bool,
+    /// Whether the fingers of an opened hand clear of the object coast: integrated apart, by
+    /// steps of their own, while the main step goes on at the pace of the rest (see
+    /// [`super::coast`]).
+    pub coast: bool,
 }
 
 /// Limits that keep every run finite: when one is exceeded the run stops with
@@ -85,6 +89,7 @@ impl Default for Options {
             violation_limit: 1e-6,
             budgets: Budgets::default(),
             sleep: true,
+            coast: true,
         }
     }
 }

@@ -89,7 +89,9 @@ pub(super) fn samples(
     while tk <= t + 1e-12 {
         let (state, q) = match step {
             Some(st) => {
-                let y = st.interpolate(tk.min(st.t1()));
+                let tc = tk.min(st.t1());
+                let mut y = st.interpolate(tc);
+                sim.workspace.coast.fill(tc, &mut y);
                 (state_at(&d.state, tk, &y), quadrature_of(&y))
             }
             None => (d.state, d.quadrature),
@@ -122,6 +124,7 @@ pub(super) fn samples(
 /// object dropped).
 pub(super) fn at_step_end(
     sim: &mut Simulation,
+    step: &Step<N>,
     end: &StepEnd,
     obs: &mut dyn Observer,
 ) -> Result<Option<Termination>, SimError> {
@@ -130,7 +133,7 @@ pub(super) fn at_step_end(
     if end.event_time.is_none() {
         keep_books(sim, end);
     }
-    track_motion(sim);
+    track_motion(sim, step);
     if dropped(sim) {
         log(sim, EventKind::Dropped);
         events(sim, obs)?;
@@ -175,12 +178,39 @@ fn keep_books(sim: &mut Simulation, end: &StepEnd) {
 }
 
 /// Keeps the last instant at which a joint of an unlocked finger or the object moved at or
-/// above the settle speed.
-fn track_motion(sim: &mut Simulation) {
-    let d = &mut sim.data;
-    if d.state.max_speed() >= sim.options.settle_speed {
-        d.last_motion = Some(d.state.time);
+/// above the settle speed: the step's end when something still does there; when everything
+/// fell below it within the step (it moved at the step's start), the instant it did, located by
+/// bisection on the step's dense output to the event tolerance, so that the settle time does not
+/// depend on where the steps end.
+fn track_motion(sim: &mut Simulation, step: &Step<N>) {
+    let settle = sim.options.settle_speed;
+    let d = &sim.data;
+    let now = d.state.time;
+    if d.state.max_speed() >= settle {
+        sim.data.last_motion = Some(now);
+        return;
     }
+    if d.last_motion != Some(step.t0) || now <= step.t0 || now > step.t1() {
+        return;
+    }
+    let moving = |t: f64| {
+        let mut y = step.interpolate(t);
+        sim.workspace.coast.fill(t, &mut y);
+        state_at(&d.state, t, &y).max_speed() >= settle
+    };
+    let (mut lo, mut hi) = (step.t0, now);
+    while hi - lo > sim.options.event_tolerance {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if moving(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    sim.data.last_motion = Some(lo);
 }
 
 /// Whether no contact holds the object and it is the drop distance below the lowest fingertip.

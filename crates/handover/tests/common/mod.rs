@@ -145,3 +145,12 @@ pub fn one_hand() -> handover::sim::Simulation {
     sim.options.record_interval = None;
     sim
 }
+
+/// The times of every event of a run that is not a sleep event, with its kind.
+pub fn physical_events(r: &handover::sim::Report) -> Vec<(f64, handover::sim::EventKind)> {
+    r.events
+        .iter()
+        .filter(|e| !matches!(e.kind, handover::sim::EventKind::Sleep { .. }))
+        .map(|e| (e.time, e.kind))
+        .collect()
+}

@@ -1,0 +1,171 @@
+//! Coasting fingers: runs with and without coasting compared (outcome, phase, contact and impact
+//! event times, the object pose and the fingers' joint angles along the trajectory, the energy
+//! quadratures, the constraint violation), and an opened finger driven back into the object
+//! while it coasts, whose impact is located as without coasting.
+
+mod common;
+use common::physical_events;
+use handover::control::HandMode;
+use handover::scenario::Scenario;
+use handover::sim::{EventKind, NoObserver, Observer, Report, Sample, Simulation, Termination};
+
+/// One recorded instant: t [s], the object pose [m, m, rad], every joint angle [rad], and the
+/// actuators' work, friction loss and damping loss [J].
+type Instant = (f64, [f64; 3], [f64; 12], [f64; 3]);
+
+/// Records, at every recorded instant, the object pose, every joint angle and the quadratures.
+#[derive(Default)]
+struct Trace(Vec<Instant>);
+
+impl Observer for Trace {
+    fn sample(&mut self, s: &Sample) {
+        let p = s.state.object_position();
+        let q = std::array::from_fn(|k| s.state.position[k]);
+        self.0.push((
+            s.state.time,
+            [p.x, p.y, s.state.object_angle()],
+            q,
+            [s.actuator_work, s.friction_loss, s.damping_loss],
+        ));
+    }
+}
+
+fn run(sc: &Scenario, coast: bool) -> (Report, Trace) {
+    let mut sim = sc.build().expect("the scenario builds");
+    sim.options.coast = coast;
+    let mut trace = Trace::default();
+    let report = sim.run(&mut trace);
+    (report, trace)
+}
+
+fn preset(name: &str) -> Scenario {
+    let text = match name {
+        "robot-giver-initiated" => include_str!("../../../scenarios/robot-giver-initiated.toml"),
+        "hexagon" => include_str!("../../../scenarios/hexagon.toml"),
+        _ => unreachable!(),
+    };
+    toml::from_str(text).expect("the preset parses")
+}
+
+fn same_physical_events(name: &str, a: &Report, b: &Report) {
+    let (ea, eb) = (physical_events(a), physical_events(b));
+    assert_eq!(ea.len(), eb.len(), "{name}: the events {ea:?} and {eb:?}");
+    for ((ta, ka), (tb, kb)) in ea.iter().zip(&eb) {
+        // An impact's impulses are compared by the callers, to their own tolerance.
+        let same = match (ka, kb) {
+            (EventKind::Impact { finger: fa, .. }, EventKind::Impact { finger: fb, .. }) => {
+                fa == fb
+            }
+            _ => ka == kb,
+        };
+        assert!(same, "{name}: {ka:?} and {kb:?}");
+        assert!((ta - tb).abs() <= 1e-8, "{name}: {ka:?} at {ta} and {tb}");
+    }
+}
+
+#[test]
+fn coasting_changes_no_outcome_event_or_object_pose() {
+    for sc in [
+        Scenario::default(),
+        preset("robot-giver-initiated"),
+        preset("hexagon"),
+    ] {
+        let name = sc.name.clone();
+        let (apart, trace_apart) = run(&sc, false);
+        let (coasted, trace_coasted) = run(&sc, true);
+        assert_eq!(apart.termination, coasted.termination, "{name}");
+        assert_eq!(coasted.termination, Termination::EndTime, "{name}");
+        same_physical_events(&name, &apart, &coasted);
+        // The opened giver coasted, and the main integration took fewer steps.
+        assert_eq!(apart.stats.coast_steps, 0, "{name}");
+        assert!(coasted.stats.coast_steps > 0, "{name}");
+        assert!(coasted.stats.steps < apart.stats.steps, "{name}");
+        assert!(coasted.stats.max_constraint_violation <= 1e-12, "{name}");
+        let (a, c) = (&trace_apart.0, &trace_coasted.0);
+        assert_eq!(a.len(), c.len());
+        for ((ta, pa, qa, ea), (tc, pc, qc, ec)) in a.iter().zip(c) {
+            assert_eq!(ta, tc);
+            assert!((pa[0] - pc[0]).abs() <= 1e-7, "{name}: x at {ta}");
+            assert!((pa[1] - pc[1]).abs() <= 1e-7, "{name}: y at {ta}");
+            assert!((pa[2] - pc[2]).abs() <= 1e-6, "{name}: theta at {ta}");
+            // The opened giver's fingers are integrated to the same tolerance either way (and
+            // fall asleep at step ends a few milliseconds apart, at rates below 1e-5 rad/s).
+            for k in 0..12 {
+                assert!((qa[k] - qc[k]).abs() <= 1e-6, "{name}: joint {k} at {ta}");
+            }
+            // The actuators' work, the friction loss and the damping loss.
+            for k in 0..3 {
+                assert!(
+                    (ea[k] - ec[k]).abs() <= 1e-8,
+                    "{name}: quadrature {k} at {ta}"
+                );
+            }
+        }
+    }
+}
+
+/// Fig. 1 run to 7.5 s without coasting, recording nothing: the giver has opened and its
+/// fingers are clear of the object.
+fn fig1_opened_at_7_5s() -> Simulation {
+    let mut sim = Scenario::default().build().expect("fig1 builds");
+    sim.options.record_interval = None;
+    sim.options.coast = false;
+    sim.options.end_time = 7.5;
+    let first = sim.run(&mut NoObserver);
+    assert_eq!(first.termination, Termination::EndTime);
+    assert!(sim.hand_open(handover::model::Hand::Giver));
+    sim
+}
+
+#[test]
+fn a_coasting_finger_driven_into_the_object_strikes_it_when_it_would_without_coasting() {
+    let mut base = fig1_opened_at_7_5s();
+    // The giver's first fingertip is driven back to the object's centre: it swings into the
+    // face it let go of.
+    let HandMode::Open {
+        mut targets,
+        orientations,
+    } = base.data.hands[0].mode
+    else {
+        panic!("the giver is open at 7.5 s");
+    };
+    targets[0] = base.data.state.object_position();
+    base.data.hands[0].mode = HandMode::Open {
+        targets,
+        orientations,
+    };
+    // It strikes the face about 19 ms later; the run ends before the impacts that follow.
+    base.options.end_time = 7.519;
+    let runs = [false, true].map(|coast| {
+        let mut sim = base.clone();
+        sim.options.coast = coast;
+        sim.run(&mut NoObserver)
+    });
+    let (apart, coasted) = (&runs[0], &runs[1]);
+    assert_eq!(apart.termination, Termination::EndTime);
+    assert_eq!(coasted.termination, Termination::EndTime);
+    // It coasted until it struck.
+    assert!(coasted.stats.coast_steps > 0);
+    same_physical_events("driven into the object", apart, coasted);
+    let impacts: Vec<_> = physical_events(coasted)
+        .into_iter()
+        .filter(|(t, k)| *t > 7.5 && matches!(k, EventKind::Impact { finger: 0, .. }))
+        .collect();
+    assert_eq!(impacts.len(), 1, "{impacts:?}");
+    // The impulses agree as the impact times do.
+    let impulse = |r: &Report| {
+        r.events
+            .iter()
+            .find_map(|e| match e.kind {
+                EventKind::Impact {
+                    finger: 0,
+                    normal_impulse,
+                    ..
+                } if e.time > 7.5 => Some(normal_impulse),
+                _ => None,
+            })
+            .expect("finger 1 strikes the object")
+    };
+    let (ia, ic) = (impulse(apart), impulse(coasted));
+    assert!(ia > 0.0 && (ia - ic).abs() <= 1e-6 * ia, "{ia} and {ic}");
+}
