@@ -9,6 +9,8 @@
 //!
 //! The phases: 0–1.5 s the grasp settling, 1.5–5.5 s holding, 5.5–6.5 s the receiver's
 //! approach and grasp, 6.5–7.5 s the transfer and the release, 7.5–12 s the receiver alone.
+//! The coasting columns count the opened giver's own steps (`simulation.coast`), from its
+//! release to its second finger's sleep.
 
 use handover::scenario::Scenario;
 use handover::sim::NoObserver;
@@ -30,21 +32,29 @@ fn main() {
         sim
     };
     let phases = !std::env::args().any(|a| a == "--no-phases");
-    let mut before = (0, 0, 0);
+    let mut before = (0, 0, 0, 0, 0);
     if phases {
-        println!("phase [s]      steps  rejected  evaluations");
+        println!("phase [s]      steps  rejected  evaluations  coasting: steps  evaluations");
     }
     let mut start = 0.0;
     for end in PHASE_ENDS.into_iter().filter(|_| phases) {
         let mut sim = build(end);
         let st = sim.run(&mut NoObserver).stats;
         println!(
-            "{start:>4}–{end:<5} {:>8} {:>9} {:>12}",
+            "{start:>4}–{end:<5} {:>8} {:>9} {:>12} {:>16} {:>12}",
             st.steps - before.0,
             st.rejected - before.1,
-            st.evaluations - before.2
+            st.evaluations - before.2,
+            st.coast_steps - before.3,
+            st.coast_evaluations - before.4
         );
-        before = (st.steps, st.rejected, st.evaluations);
+        before = (
+            st.steps,
+            st.rejected,
+            st.evaluations,
+            st.coast_steps,
+            st.coast_evaluations,
+        );
         start = end;
     }
     let sim = build(12.0);
@@ -58,10 +68,13 @@ fn main() {
     }
     let st = sim.clone().run(&mut NoObserver).stats;
     println!(
-        "total {} steps, {} rejected, {} evaluations; fastest of {repeats} runs {:.3} ms",
+        "total {} steps, {} rejected, {} evaluations; coasting {} steps, {} evaluations; \
+         fastest of {repeats} runs {:.3} ms",
         st.steps,
         st.rejected,
         st.evaluations,
+        st.coast_steps,
+        st.coast_evaluations,
         best * 1e3
     );
 }

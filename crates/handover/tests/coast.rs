@@ -42,6 +42,7 @@ fn preset(name: &str) -> Scenario {
     let text = match name {
         "robot-giver-initiated" => include_str!("../../../scenarios/robot-giver-initiated.toml"),
         "hexagon" => include_str!("../../../scenarios/hexagon.toml"),
+        "weak-giver-initiated" => include_str!("../../../scenarios/weak-giver-initiated.toml"),
         _ => unreachable!(),
     };
     toml::from_str(text).expect("the preset parses")
@@ -168,4 +169,55 @@ fn a_coasting_finger_driven_into_the_object_strikes_it_when_it_would_without_coa
     };
     let (ia, ic) = (impulse(apart), impulse(coasted));
     assert!(ia > 0.0 && (ia - ic).abs() <= 1e-6 * ia, "{ia} and {ic}");
+}
+
+/// The settle time and the drop are located within their steps on the dense output: runs that
+/// step differently (a quarter of the largest step, coasting on and off) find them at the same
+/// instants.
+#[test]
+fn the_settle_time_and_the_drop_do_not_depend_on_the_steps() {
+    let settle = |max_step: f64, coast: bool| {
+        let mut sim = Scenario::default().build().expect("fig1 builds");
+        sim.options.record_interval = None;
+        sim.options.max_step = max_step;
+        sim.options.coast = coast;
+        let report = sim.run(&mut NoObserver);
+        assert_eq!(report.termination, Termination::EndTime);
+        (
+            report.last_motion.expect("fig1 settles"),
+            report.stats.steps,
+        )
+    };
+    let (reference, steps) = settle(0.016, true);
+    for (max_step, coast) in [(0.004, true), (0.016, false)] {
+        let (t, n) = settle(max_step, coast);
+        assert_ne!(n, steps);
+        assert!(
+            (t - reference).abs() <= 1e-6,
+            "settled at {t} and {reference}"
+        );
+    }
+    let drop = |max_step: f64, coast: bool| {
+        let mut sim = preset("weak-giver-initiated")
+            .build()
+            .expect("the preset builds");
+        sim.options.record_interval = None;
+        sim.options.max_step = max_step;
+        sim.options.coast = coast;
+        let report = sim.run(&mut NoObserver);
+        assert_eq!(report.termination, Termination::Dropped);
+        let e = report.events.last().expect("the drop is logged");
+        assert!(matches!(e.kind, EventKind::Dropped));
+        // Logged where the object reached the drop distance, within the step that found it.
+        assert!(e.time <= report.end_time);
+        e.time
+    };
+    let reference = drop(0.016, true);
+    for (max_step, coast) in [(0.004, true), (0.016, false)] {
+        let t = drop(max_step, coast);
+        assert!(
+            (t - reference).abs() <= 1e-8,
+            "dropped at {t} and {reference}"
+        );
+    }
 }

@@ -73,7 +73,9 @@ pub(super) struct Coast {
     y_end: CoastVector,
     dy_end: CoastVector,
     /// The next step size to try [s].
-    step_size: f64,
+    pub step_size: f64,
+    /// The coasting hand's controller the integration started under (its set points).
+    controller: Option<GraspController>,
 }
 
 /// Which fingers coast: the hand, and which of its two fingers.
@@ -92,6 +94,7 @@ impl Coast {
             y_end: CoastVector::zeros(),
             dy_end: CoastVector::zeros(),
             step_size: 0.0,
+            controller: None,
         }
     }
 
@@ -119,16 +122,28 @@ impl Coast {
         self.hand.is_some()
     }
 
-    /// At the end of a main step: the integration goes on into the next step when `keep` (the
-    /// vector field unchanged, no event) and the coasting fingers in `state` are where their
-    /// steps have them (nothing moved them).
-    pub fn go_on(&mut self, keep: bool, state: &crate::state::State) {
-        self.going = keep && self.any() && self.len > 0 && {
+    /// At the end of a main step, after its events: the integration goes on into the next
+    /// step when the same fingers coast there (`same`), their hand's controller is the one it
+    /// started under (its vector field unchanged: no new set points) and the coasting fingers in
+    /// `state` are where their steps have them (nothing moved them); otherwise it starts afresh.
+    /// Returns whether the coasting hand's controller changed.
+    pub fn go_on(
+        &mut self,
+        same: bool,
+        hands: &[GraspController; 2],
+        state: &crate::state::State,
+    ) -> bool {
+        let controller_changed = match (self.hand, self.controller) {
+            (Some(h), Some(c)) => hands[h.index()] != c,
+            _ => false,
+        };
+        self.going = same && !controller_changed && self.any() && self.len > 0 && {
             let mut y = crate::closed_loop::vector_of(state, &[0.0; 3]);
             let y0 = y;
             self.fill(state.time, &mut y);
             y == y0
         };
+        controller_changed
     }
 
     /// Forgets the integration: the next main step starts it afresh.
@@ -189,12 +204,18 @@ impl Coast {
 
 /// The fingers that coast from the current state, whose closed loop (with every contact
 /// frame) is `s`: those of the first opened hand whose every finger is separated and either
-/// asleep or farther than [`COAST_CLEARANCE`] from the object, the asleep ones excepted.
+/// asleep or farther than [`COAST_CLEARANCE`] from the object, the asleep ones excepted; none
+/// while a hand is sampled or driven by a policy.
 pub(super) fn fingers(sim: &Simulation, s: &ClosedLoop) -> Coasting {
-    if !sim.options.coast {
+    let d = &sim.data;
+    // A sampled hand's or a policy's control instants are time events that end the main steps
+    // and may change the vector field (new held measurements, new set points), at every control
+    // period: the coasting integration would start afresh at each of them, and the main steps
+    // could not grow.
+    let periodic = d.samplers.iter().any(|s| s.is_some()) || d.policies.iter().any(|p| p.is_some());
+    if !sim.options.coast || periodic {
         return None;
     }
-    let d = &sim.data;
     Hand::ALL.into_iter().find_map(|hand| {
         if !matches!(d.hands[hand.index()].mode, HandMode::Open { .. }) {
             return None;
@@ -245,6 +266,7 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         }
         let coast = &mut sim.workspace.coast;
         coast.step_size = step_size;
+        coast.controller = Some(sim.data.hands[hand.index()]);
         (coast.t_end, coast.y_end, coast.dy_end) = (t, y, dy);
         coast.len = 0;
         coast.going = true;
@@ -262,7 +284,8 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         &coast.y_end,
     );
     let mut f = |t: f64, y: &CoastVector, dy: &mut CoastVector| field.at(t, y, dy);
-    let mut h = coast.step_size;
+    let max_step = sim.options.max_step;
+    let mut h = coast.step_size.min(max_step);
     let mut rejected = 0;
     let mut taken = 0;
     while coast.t_end < t1 && coast.len < CAPACITY {
@@ -292,7 +315,7 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         coast.t_end = step.t1();
         coast.y_end = step.y1;
         coast.dy_end = step.dy1;
-        h *= step_factor(step.error);
+        h = (h * step_factor(step.error)).min(max_step);
         coast.len += 1;
         taken += 1;
     }

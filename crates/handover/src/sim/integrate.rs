@@ -226,10 +226,7 @@ pub(super) fn restart(
     } else {
         acc.size * step_factor(acc.step.error)
     };
-    let (coast_step, coasted) = {
-        let st = stepper(sim);
-        (st.coast_step, st.coasting)
-    };
+    let coasted = stepper(sim).coasting;
     let y = vector_of(&sim.data.state, &sim.data.quadrature);
     let (dy, mut guards, coasting) = if changed || end.event_time.is_some() || projection.moved {
         let s = sim.evaluate_now()?;
@@ -247,19 +244,19 @@ pub(super) fn restart(
             coast::fingers(sim, last_stage(sim)),
         )
     };
-    // The coasting integration goes on into the next step when nothing changed at this one's
-    // end; fingers that begin to coast start from the main step's size, and after a change of
-    // the vector field the coasting steps restart small too.
-    sim.workspace.coast.go_on(
-        !changed && end.event_time.is_none() && coasting == coasted,
-        &sim.data.state,
-    );
+    // The coasting integration goes on into the next step when the same fingers coast there
+    // under the same controller; fingers that begin to coast start from the main step's size,
+    // and after their hand's set points changed the coasting steps restart small.
+    let controller_changed =
+        sim.workspace
+            .coast
+            .go_on(coasting == coasted, &sim.data.hands, &sim.data.state);
     let coast_step = if coasted.is_none() {
         step_size
-    } else if changed {
-        coast_step.min(RESTART_STEP)
+    } else if controller_changed {
+        sim.workspace.coast.step_size.min(RESTART_STEP)
     } else {
-        coast_step
+        sim.workspace.coast.step_size
     };
     guards.accept_resolved();
     sim.data.stepper = Some(Stepper {

@@ -47,7 +47,8 @@ pub struct Budgets {
     pub max_events: f64,
     /// Most events per second of simulated time, over any window of [`RATE_WINDOW`] [1/s].
     pub max_events_per_second: f64,
-    /// Most integration steps (accepted and rejected) in one run.
+    /// Most integration steps (accepted and rejected, the coasting fingers' own included) in one
+    /// run.
     pub max_steps: f64,
     /// Most recorded instants (trajectory rows) in one run.
     pub max_rows: f64,
@@ -126,7 +127,7 @@ pub(super) fn check_budgets(sim: &super::Simulation) -> Result<(), super::SimErr
         && d.events[events - 1 - per_window as usize].time > d.state.time - RATE_WINDOW
     {
         Some(("simulation.max_events_per_second", b.max_events_per_second))
-    } else if (st.steps + st.rejected) as f64 > b.max_steps {
+    } else if (st.steps + st.rejected + st.coast_steps + st.coast_rejected) as f64 > b.max_steps {
         Some(("simulation.max_steps", b.max_steps))
     } else if st.samples as f64 > b.max_rows {
         Some(("simulation.max_rows", b.max_rows))

@@ -133,9 +133,14 @@ pub(super) fn at_step_end(
     if end.event_time.is_none() {
         keep_books(sim, end);
     }
-    track_motion(sim, step);
-    if dropped(sim) {
+    track_motion(sim, step, end);
+    if dropped(sim, &sim.data.state) {
+        // Logged at the instant the object reached the drop distance within the step.
+        let at = drop_instant(sim, step, end);
         log(sim, EventKind::Dropped);
+        if let Some(e) = sim.data.events.last_mut() {
+            e.time = at;
+        }
         events(sim, obs)?;
         samples(sim, None, sim.data.state.time, obs)?;
         return Ok(Some(Termination::Dropped));
@@ -182,7 +187,7 @@ fn keep_books(sim: &mut Simulation, end: &StepEnd) {
 /// fell below it within the step (it moved at the step's start), the instant it did, located by
 /// bisection on the step's dense output to the event tolerance, so that the settle time does not
 /// depend on where the steps end.
-fn track_motion(sim: &mut Simulation, step: &Step<N>) {
+fn track_motion(sim: &mut Simulation, step: &Step<N>, end: &StepEnd) {
     let settle = sim.options.settle_speed;
     let d = &sim.data;
     let now = d.state.time;
@@ -193,10 +198,12 @@ fn track_motion(sim: &mut Simulation, step: &Step<N>) {
     if d.last_motion != Some(step.t0) || now <= step.t0 || now > step.t1() {
         return;
     }
+    // Within the step, the fingers locked as they were in it (not as its events left them: a
+    // finger that falls asleep at its end was awake in it).
     let moving = |t: f64| {
         let mut y = step.interpolate(t);
         sim.workspace.coast.fill(t, &mut y);
-        state_at(&d.state, t, &y).max_speed() >= settle
+        state_at(&end.end_state, t, &y).max_speed() >= settle
     };
     let (mut lo, mut hi) = (step.t0, now);
     while hi - lo > sim.options.event_tolerance {
@@ -213,9 +220,38 @@ fn track_motion(sim: &mut Simulation, step: &Step<N>) {
     sim.data.last_motion = Some(lo);
 }
 
-/// Whether no contact holds the object and it is the drop distance below the lowest fingertip.
-fn dropped(sim: &Simulation) -> bool {
-    let s = &sim.data.state;
+/// The first instant within the step at which the object was dropped (it was not at the step's
+/// start, or the run would have ended there), located by bisection on the step's dense output
+/// to the event tolerance; the step's end when it was dropped only after the step's events
+/// (its last contact let go there).
+fn drop_instant(sim: &Simulation, step: &Step<N>, end: &StepEnd) -> f64 {
+    let now = sim.data.state.time;
+    if now <= step.t0 || now > step.t1() {
+        return now;
+    }
+    let dropped_at = |t: f64| {
+        let mut y = step.interpolate(t);
+        sim.workspace.coast.fill(t, &mut y);
+        dropped(sim, &state_at(&end.end_state, t, &y))
+    };
+    let (mut lo, mut hi) = (step.t0, now);
+    while hi - lo > sim.options.event_tolerance {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if dropped_at(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// Whether no contact holds the object in `s` and it is the drop distance below the lowest
+/// fingertip.
+fn dropped(sim: &Simulation, s: &crate::state::State) -> bool {
     if s.modes.iter().any(|m| m.touching()) {
         return false;
     }
