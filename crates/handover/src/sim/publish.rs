@@ -205,19 +205,30 @@ fn track_motion(sim: &mut Simulation, step: &Step<N>, end: &StepEnd) {
         sim.workspace.coast.fill(t, &mut y);
         state_at(&end.end_state, t, &y).max_speed() >= settle
     };
-    let (mut lo, mut hi) = (step.t0, now);
-    while hi - lo > sim.options.event_tolerance {
+    let (last, _) = bracket(step.t0, now, sim.options.event_tolerance, |t| !moving(t));
+    sim.data.last_motion = Some(last);
+}
+
+/// The bracket [lo, hi], narrower than `tolerance`, of the instant at which `past` turns true
+/// between `lo` (false) and `hi` (true), by bisection.
+fn bracket(
+    mut lo: f64,
+    mut hi: f64,
+    tolerance: f64,
+    mut past: impl FnMut(f64) -> bool,
+) -> (f64, f64) {
+    while hi - lo > tolerance {
         let mid = 0.5 * (lo + hi);
         if mid <= lo || mid >= hi {
             break;
         }
-        if moving(mid) {
-            lo = mid;
-        } else {
+        if past(mid) {
             hi = mid;
+        } else {
+            lo = mid;
         }
     }
-    sim.data.last_motion = Some(lo);
+    (lo, hi)
 }
 
 /// The first instant within the step at which the object was dropped (it was not at the step's
@@ -234,19 +245,7 @@ fn drop_instant(sim: &Simulation, step: &Step<N>, end: &StepEnd) -> f64 {
         sim.workspace.coast.fill(t, &mut y);
         dropped(sim, &state_at(&end.end_state, t, &y))
     };
-    let (mut lo, mut hi) = (step.t0, now);
-    while hi - lo > sim.options.event_tolerance {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if dropped_at(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
+    bracket(step.t0, now, sim.options.event_tolerance, dropped_at).1
 }
 
 /// Whether no contact holds the object in `s` and it is the drop distance below the lowest
