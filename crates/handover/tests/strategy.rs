@@ -464,5 +464,7 @@ fn lyapunov_from_the_recorded_evaluation_is_lyapunov() {
         obs.samples, obs.worst, obs.scale
     );
     assert_eq!(obs.samples, 12_001);
-    assert!(obs.worst <= 1e-14 * obs.scale.max(1.0), "{:e}", obs.worst);
+    // The same mass matrices (the evaluation's closed form), controller outputs and sums: to
+    // the bit.
+    assert_eq!(obs.worst, 0.0, "{:e}", obs.worst);
 }

@@ -478,9 +478,11 @@ impl Finger {
         }
     }
 
-    /// Kinetic energy ½ q̇ᵀ M(q) q̇ [J].
+    /// Kinetic energy ½ q̇ᵀ M(q) q̇ [J], with the closed-form M(q) of the evaluation (so that
+    /// the energy computed from a state and the one from its evaluation agree to the bit).
     pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
-        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+        let mass = self.dynamics_with(&dirs(q), qd, 0.0).mass;
+        0.5 * qd.dot(&(mass * qd))
     }
 
     /// Gravitational potential energy Σ_j m_j g y_cj, measured from y = 0 [J].

@@ -8,11 +8,13 @@
 //! would hold it at the explicit integrator's stability limit, or at the step their own accuracy
 //! asks for, long after the object and the other hand could step farther.
 //!
-//! So each main step first integrates the coasting fingers alone over the step's interval, by
-//! Dormand–Prince steps of their own with their own error control (the same tolerances, each
-//! component weighted as in the main step's norm), and keeps those steps' dense output. The main
-//! step then takes the coasting fingers' joint angles and rates at each of its stages from that
-//! dense output, leaves them out of its error estimate, and ends with their values at its end.
+//! So the coasting fingers are integrated alone, by Dormand–Prince steps of their own with their
+//! own error control (the same tolerances, each component weighted as in the main step's norm),
+//! whose dense output is kept: each main step first makes them reach its end (they go on from
+//! where they stopped, at their own pace, not cut at the main steps' ends, for as long as the
+//! same fingers coast under the same controller and nothing moved them). The main step then
+//! takes the coasting fingers' joint angles and rates at each of its stages from that dense
+//! output, leaves them out of its error estimate, and ends with their values at its end.
 //! Everything that reads the state inside the step (the guards and their location, the recorded
 //! instants, the quadratures, the sleep test) reads the coasting fingers from their own dense
 //! output: a coasting finger that swings back towards the object is caught by its contact guard
