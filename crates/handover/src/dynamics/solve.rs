@@ -23,7 +23,7 @@ use crate::model::{
     Directions, FingerDynamics, FingerKinematics, LinkDirections, Model, FINGERS, OBJECT,
 };
 use crate::state::{ContactMode, Coordinates, State};
-use nalgebra::{Matrix2x3, Matrix3, SVector, Vector2, Vector3};
+use nalgebra::{Matrix3, SVector, Vector2, Vector3};
 
 /// Number of constraint slots: a normal and a tangential one per finger.
 pub const SLOTS: usize = 2 * FINGERS;
@@ -70,22 +70,9 @@ pub struct Evaluation {
 impl Evaluation {
     /// An evaluation with every field zero, to be written by [`evaluate_into`].
     pub fn zeroed() -> Self {
-        let kin = FingerKinematics {
-            tip: Vector2::zeros(),
-            orientation: 0.0,
-            jacobian: Matrix2x3::zeros(),
-            tip_velocity: Vector2::zeros(),
-            angular_velocity: 0.0,
-            tip_bias: Vector2::zeros(),
-        };
-        let dynm = FingerDynamics {
-            mass: Matrix3::zeros(),
-            coriolis: Vector3::zeros(),
-            gravity: Vector3::zeros(),
-        };
         Evaluation {
-            kinematics: [kin; FINGERS],
-            finger_dynamics: [dynm; FINGERS],
+            kinematics: [FingerKinematics::zeroed(); FINGERS],
+            finger_dynamics: [FingerDynamics::zeroed(); FINGERS],
             contacts: [ContactFrame::default(); FINGERS],
             acceleration: Coordinates::zeros(),
             normal_force: [0.0; FINGERS],

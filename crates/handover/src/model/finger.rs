@@ -75,6 +75,31 @@ pub struct FingerDynamics {
     pub gravity: Vector3<f64>,
 }
 
+impl FingerKinematics {
+    /// Every quantity zero, to be written by an evaluation.
+    pub fn zeroed() -> Self {
+        FingerKinematics {
+            tip: Vector2::zeros(),
+            orientation: 0.0,
+            jacobian: Matrix2x3::zeros(),
+            tip_velocity: Vector2::zeros(),
+            angular_velocity: 0.0,
+            tip_bias: Vector2::zeros(),
+        }
+    }
+}
+
+impl FingerDynamics {
+    /// Every quantity zero, to be written by an evaluation.
+    pub fn zeroed() -> Self {
+        FingerDynamics {
+            mass: Matrix3::zeros(),
+            coriolis: Vector3::zeros(),
+            gravity: Vector3::zeros(),
+        }
+    }
+}
+
 #[inline]
 fn dir(a: f64) -> Vector2<f64> {
     let (s, c) = sin_cos(a);

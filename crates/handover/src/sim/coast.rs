@@ -154,13 +154,14 @@ impl Coast {
         self.len = 0;
     }
 
-    /// The coasting fingers' indices k in the coasting vector and i in the model.
+    /// The (coasting vector, main vector) indices of each coasting finger's joint angles and
+    /// rates.
     #[inline]
-    fn coasting(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        let fingers = self.hand.map(|h| h.fingers());
-        (0..2).filter_map(move |k| match fingers {
-            Some(f) if self.fingers[k] => Some((k, f[k])),
-            _ => None,
+    fn coasting(&self) -> impl Iterator<Item = [(usize, usize); 6]> + '_ {
+        self.hand.into_iter().flat_map(move |hand| {
+            (0..2)
+                .filter(move |&k| self.fingers[k])
+                .map(move |k| components(hand, k))
         })
     }
 
@@ -182,26 +183,48 @@ impl Coast {
         } else {
             s.interpolate(t.clamp(s.t0, s.t1()))
         };
-        for (k, i) in self.coasting() {
-            for j in 0..3 {
-                y[3 * i + j] = c[3 * k + j];
-                y[DOF + 3 * i + j] = c[6 + 3 * k + j];
+        for finger in self.coasting() {
+            for (k, m) in finger {
+                y[m] = c[k];
             }
         }
+    }
+
+    /// The dense output of the main step `step` at `t`, with the coasting fingers' joint angles
+    /// and rates from their own steps.
+    #[inline]
+    pub fn dense(&self, step: &Step<N>, t: f64) -> Vector {
+        let mut y = step.interpolate(t);
+        self.fill(t, &mut y);
+        y
     }
 
     /// The main step's tolerance with the coasting fingers' components left out (an infinite
     /// absolute tolerance: their scaled error is zero).
     pub fn main_tolerance(&self, tolerance: &Tolerance<N>) -> Tolerance<N> {
         let mut t = *tolerance;
-        for (_, i) in self.coasting() {
-            for j in 0..3 {
-                t.absolute[3 * i + j] = f64::INFINITY;
-                t.absolute[DOF + 3 * i + j] = f64::INFINITY;
+        for finger in self.coasting() {
+            for (_, m) in finger {
+                t.absolute[m] = f64::INFINITY;
             }
         }
         t
     }
+}
+
+/// The (coasting vector, main vector) indices of the joint angles and rates of `hand`'s
+/// finger k (0 or 1): the coasting vector is [q_a, q_b, q̇_a, q̇_b], the main one [x, ẋ, …].
+#[inline]
+fn components(hand: Hand, k: usize) -> [(usize, usize); 6] {
+    let i = hand.fingers()[k];
+    std::array::from_fn(|n| {
+        let j = n % 3;
+        if n < 3 {
+            (3 * k + j, 3 * i + j)
+        } else {
+            (6 + 3 * k + j, DOF + 3 * i + j)
+        }
+    })
 }
 
 /// The fingers that coast from the current state, whose closed loop (with every contact
@@ -256,13 +279,11 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         let step_size = st.coast_step;
         let mut y = CoastVector::zeros();
         let mut dy = CoastVector::zeros();
-        for (k, i) in hand.fingers().into_iter().enumerate() {
-            for j in 0..3 {
-                y[3 * k + j] = st.y[3 * i + j];
-                y[6 + 3 * k + j] = st.y[DOF + 3 * i + j];
+        for k in 0..2 {
+            for (c, m) in components(hand, k) {
+                y[c] = st.y[m];
                 if awake[k] {
-                    dy[3 * k + j] = st.dy[3 * i + j];
-                    dy[6 + 3 * k + j] = st.dy[DOF + 3 * i + j];
+                    dy[c] = st.dy[m];
                 }
             }
         }
@@ -277,7 +298,7 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
     if coast.t_end >= t1 {
         return Ok(coast.t_end);
     }
-    let tolerance = coast_tolerance(&sim.workspace.tolerance, &awake);
+    let tolerance = coast_tolerance(&sim.workspace.tolerance, hand, &awake);
     let mut field = Field::new(
         &sim.model,
         &sim.data.hands[hand.index()],
@@ -334,16 +355,12 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
 /// The coasting steps' tolerance: the main one's on the coasting fingers' angles and rates,
 /// infinite on an asleep finger's, scaled so that each component weighs in the root-mean-square
 /// error as it does in the main step's (whose mean runs over N components, this one's over C).
-fn coast_tolerance(tolerance: &Tolerance<N>, awake: &[bool; 2]) -> Tolerance<C> {
+fn coast_tolerance(tolerance: &Tolerance<N>, hand: Hand, awake: &[bool; 2]) -> Tolerance<C> {
     let scale = (N as f64 / C as f64).sqrt();
     let mut absolute = CoastVector::repeat(f64::INFINITY);
-    for k in 0..2 {
-        if awake[k] {
-            for j in 0..3 {
-                // Finger 0's components stand for every finger's: the tolerance is per kind.
-                absolute[3 * k + j] = tolerance.absolute[j] * scale;
-                absolute[6 + 3 * k + j] = tolerance.absolute[DOF + j] * scale;
-            }
+    for k in (0..2).filter(|&k| awake[k]) {
+        for (c, m) in components(hand, k) {
+            absolute[c] = tolerance.absolute[m] * scale;
         }
     }
     Tolerance {
@@ -383,28 +400,21 @@ impl<'a> Field<'a> {
         let indices = hand.fingers();
         let shares = controller.fingers == [model.fingers[indices[0]], model.fingers[indices[1]]]
             && controller.gravity == model.gravity;
-        // Every finger's terms at the start (an asleep one's stay so: it is held).
-        let terms = [0, 1].map(|k| {
-            let q = Vector3::new(y[3 * k], y[3 * k + 1], y[3 * k + 2]);
-            let qd = Vector3::new(y[6 + 3 * k], y[6 + 3 * k + 1], y[6 + 3 * k + 2]);
-            model.fingers[indices[k]].evaluate(&q, &qd, model.gravity)
-        });
         let mut field = Field {
             model,
             controller,
             indices,
             awake,
             shares,
-            kinematics: [terms[0].0, terms[1].0],
-            dynamics: [terms[0].1, terms[1].1],
+            kinematics: [FingerKinematics::zeroed(); 2],
+            dynamics: [FingerDynamics::zeroed(); 2],
             reference: [LinkDirections::zero(); 2],
             output: ControlOutput::zeroed(),
             evaluations: 0,
         };
+        // Every finger's terms at the start (an asleep one's stay so: it is held).
         for k in 0..2 {
-            if awake[k] {
-                field.finger(k, y, true);
-            }
+            field.finger(k, y, true);
         }
         field
     }

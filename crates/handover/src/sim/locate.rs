@@ -59,8 +59,7 @@ fn bisect(
     t1: f64,
 ) -> Result<f64, SimError> {
     let value_at = |sim: &mut Simulation, t: f64| -> Result<GuardValues, SimError> {
-        let mut y = step.interpolate(t);
-        sim.workspace.coast.fill(t, &mut y);
+        let y = sim.workspace.coast.dense(step, t);
         let s = state_at(&sim.data.state, t, &y);
         let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
         sim.data.stats.evaluations += 1;
@@ -70,17 +69,31 @@ fn bisect(
     if !g0.crossed_by(&value_at(sim, t1)?) {
         return Ok(t1);
     }
-    let (mut lo, mut hi) = (step.t0, t1);
-    while hi - lo > sim.options.event_tolerance {
+    let tolerance = sim.options.event_tolerance;
+    let crossed = |t: f64| -> Result<bool, SimError> { Ok(g0.crossed_by(&value_at(sim, t)?)) };
+    let (_, hi) = bracket(step.t0, t1, tolerance, crossed)?;
+    Ok(hi)
+}
+
+/// The bracket [lo, hi], narrower than `tolerance`, of the instant at which `past` turns true
+/// between `lo` (false there) and `hi` (true there), by bisection: for the guards' crossings,
+/// the settle time and the drop.
+pub(super) fn bracket<E>(
+    mut lo: f64,
+    mut hi: f64,
+    tolerance: f64,
+    mut past: impl FnMut(f64) -> Result<bool, E>,
+) -> Result<(f64, f64), E> {
+    while hi - lo > tolerance {
         let mid = 0.5 * (lo + hi);
         if mid <= lo || mid >= hi {
             break;
         }
-        if g0.crossed_by(&value_at(sim, mid)?) {
+        if past(mid)? {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    Ok(hi)
+    Ok((lo, hi))
 }

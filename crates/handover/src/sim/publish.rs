@@ -4,21 +4,27 @@
 
 use super::event::{Event, EventKind, Sample, SimError, Termination};
 use super::integrate::stepper;
-use super::locate::StepEnd;
+use super::locate::{bracket, StepEnd};
 use super::{Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, ClosedLoop, N};
 use crate::dynamics::contact::clearance;
 use crate::integrate::Step;
 use crate::model::FINGERS;
 use crate::state::ContactMode;
+use std::convert::Infallible;
 
 /// Logs an event now; its forces are filled in, and observers told, by [`events`] once every
 /// mode change of the instant has been resolved.
 pub(super) fn log(sim: &mut Simulation, kind: EventKind) {
+    log_at(sim, kind, sim.data.state.time);
+}
+
+/// [`log`] with the event at `time` [s] (a drop located within the step that found it).
+fn log_at(sim: &mut Simulation, kind: EventKind, time: f64) {
     let d = &mut sim.data;
     d.stats.events += 1;
     d.events.push(Event {
-        time: d.state.time,
+        time,
         kind,
         normal_force: [0.0; FINGERS],
         tangential_force: [0.0; FINGERS],
@@ -89,9 +95,7 @@ pub(super) fn samples(
     while tk <= t + 1e-12 {
         let (state, q) = match step {
             Some(st) => {
-                let tc = tk.min(st.t1());
-                let mut y = st.interpolate(tc);
-                sim.workspace.coast.fill(tc, &mut y);
+                let y = sim.workspace.coast.dense(st, tk.min(st.t1()));
                 (state_at(&d.state, tk, &y), quadrature_of(&y))
             }
             None => (d.state, d.quadrature),
@@ -137,10 +141,7 @@ pub(super) fn at_step_end(
     if dropped(sim, &sim.data.state) {
         // Logged at the instant the object reached the drop distance within the step.
         let at = drop_instant(sim, step, end);
-        log(sim, EventKind::Dropped);
-        if let Some(e) = sim.data.events.last_mut() {
-            e.time = at;
-        }
+        log_at(sim, EventKind::Dropped, at);
         events(sim, obs)?;
         samples(sim, None, sim.data.state.time, obs)?;
         return Ok(Some(Termination::Dropped));
@@ -200,35 +201,12 @@ fn track_motion(sim: &mut Simulation, step: &Step<N>, end: &StepEnd) {
     }
     // Within the step, the fingers locked as they were in it (not as its events left them: a
     // finger that falls asleep at its end was awake in it).
-    let moving = |t: f64| {
-        let mut y = step.interpolate(t);
-        sim.workspace.coast.fill(t, &mut y);
-        state_at(&end.end_state, t, &y).max_speed() >= settle
+    let still = |t: f64| -> Result<bool, Infallible> {
+        let y = sim.workspace.coast.dense(step, t);
+        Ok(state_at(&end.end_state, t, &y).max_speed() < settle)
     };
-    let (last, _) = bracket(step.t0, now, sim.options.event_tolerance, |t| !moving(t));
+    let Ok((last, _)) = bracket(step.t0, now, sim.options.event_tolerance, still);
     sim.data.last_motion = Some(last);
-}
-
-/// The bracket [lo, hi], narrower than `tolerance`, of the instant at which `past` turns true
-/// between `lo` (false) and `hi` (true), by bisection.
-fn bracket(
-    mut lo: f64,
-    mut hi: f64,
-    tolerance: f64,
-    mut past: impl FnMut(f64) -> bool,
-) -> (f64, f64) {
-    while hi - lo > tolerance {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if past(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    (lo, hi)
 }
 
 /// The first instant within the step at which the object was dropped (it was not at the step's
@@ -240,12 +218,12 @@ fn drop_instant(sim: &Simulation, step: &Step<N>, end: &StepEnd) -> f64 {
     if now <= step.t0 || now > step.t1() {
         return now;
     }
-    let dropped_at = |t: f64| {
-        let mut y = step.interpolate(t);
-        sim.workspace.coast.fill(t, &mut y);
-        dropped(sim, &state_at(&end.end_state, t, &y))
+    let dropped_at = |t: f64| -> Result<bool, Infallible> {
+        let y = sim.workspace.coast.dense(step, t);
+        Ok(dropped(sim, &state_at(&end.end_state, t, &y)))
     };
-    bracket(step.t0, now, sim.options.event_tolerance, dropped_at).1
+    let Ok((_, at)) = bracket(step.t0, now, sim.options.event_tolerance, dropped_at);
+    at
 }
 
 /// Whether no contact holds the object in `s` and it is the drop distance below the lowest
