@@ -74,7 +74,7 @@ pub(super) struct Coast {
     t_end: f64,
     y_end: CoastVector,
     dy_end: CoastVector,
-    /// The next step size to try [s].
+    /// The next step size to try (after a fresh start: the one the stepper gave it) [s].
     pub step_size: f64,
     /// The coasting hand's controller the integration started under (its set points).
     controller: Option<GraspController>,
@@ -148,10 +148,12 @@ impl Coast {
         controller_changed
     }
 
-    /// Forgets the integration: the next main step starts it afresh.
-    pub fn reset(&mut self) {
+    /// Forgets the integration: the next main step starts it afresh, with steps of `step_size`
+    /// [s].
+    pub fn reset(&mut self, step_size: f64) {
         self.going = false;
         self.len = 0;
+        self.step_size = step_size;
     }
 
     /// The (coasting vector, main vector) indices of each coasting finger's joint angles and
@@ -276,7 +278,6 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         coast.len -= first;
     } else {
         let st = super::integrate::stepper(sim);
-        let step_size = st.coast_step;
         let mut y = CoastVector::zeros();
         let mut dy = CoastVector::zeros();
         for k in 0..2 {
@@ -288,7 +289,6 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
             }
         }
         let coast = &mut sim.workspace.coast;
-        coast.step_size = step_size;
         coast.controller = Some(sim.data.hands[hand.index()]);
         (coast.t_end, coast.y_end, coast.dy_end) = (t, y, dy);
         coast.len = 0;

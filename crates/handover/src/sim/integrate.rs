@@ -60,14 +60,13 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
     let s = sim.evaluate_now()?;
     let guards = guards_at(sim, &sim.data.state, &s);
     let coasting = coast::fingers(sim, &s);
-    sim.workspace.coast.reset();
+    sim.workspace.coast.reset(h);
     sim.data.stepper = Some(Stepper {
         step_size: h,
         y,
         dy,
         guards,
         next_record: None,
-        coast_step: h,
         coasting,
     });
     Ok(())
@@ -247,17 +246,13 @@ pub(super) fn restart(
     // The coasting integration goes on into the next step when the same fingers coast there
     // under the same controller; fingers that begin to coast start from the main step's size,
     // and after their hand's set points changed the coasting steps restart small.
-    let controller_changed =
-        sim.workspace
-            .coast
-            .go_on(coasting == coasted, &sim.data.hands, &sim.data.state);
-    let coast_step = if coasted.is_none() {
-        step_size
+    let coast = &mut sim.workspace.coast;
+    let controller_changed = coast.go_on(coasting == coasted, &sim.data.hands, &sim.data.state);
+    if coasted.is_none() {
+        coast.step_size = step_size;
     } else if controller_changed {
-        sim.workspace.coast.step_size.min(RESTART_STEP)
-    } else {
-        sim.workspace.coast.step_size
-    };
+        coast.step_size = coast.step_size.min(RESTART_STEP);
+    }
     guards.accept_resolved();
     sim.data.stepper = Some(Stepper {
         step_size,
@@ -265,7 +260,6 @@ pub(super) fn restart(
         dy,
         guards,
         next_record,
-        coast_step,
         coasting,
     });
     Ok(())

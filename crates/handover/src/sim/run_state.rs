@@ -39,8 +39,6 @@ pub struct Stepper {
     pub guards: GuardValues,
     /// The next instant this segment records (None: it records nothing).
     pub next_record: Option<f64>,
-    /// The next step size the coasting fingers' own integration tries [s].
-    pub coast_step: f64,
     /// The hand that coasts in the next step, if any, and which of its fingers do (an asleep
     /// one does not).
     pub coasting: Option<(crate::model::Hand, [bool; 2])>,
