@@ -325,40 +325,15 @@ impl Finger {
         self.gravity_with(&dirs(q), gravity)
     }
 
+    /// g(q) in closed form from the link directions (docs/model.md, "Fingers"): the one
+    /// computation of the gravity torques, for the evaluation and the controllers alike.
+    #[inline]
     fn gravity_with(&self, u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
-        self.gravity_from_columns(&self.com_columns(u), gravity)
-    }
-
-    /// Columns k of the centre-of-mass Jacobians J_cj, `cols[j][k]` (zero for k > j).
-    fn com_columns(&self, u: &[Vector2<f64>; JOINTS]) -> [[Vector2<f64>; JOINTS]; JOINTS] {
-        let l = &self.links;
-        let p = [perp(u[0]), perp(u[1]), perp(u[2])];
-        let z = Vector2::zeros();
-        let c11 = l[1].com_offset * p[1];
-        let c22 = l[2].com_offset * p[2];
-        let c21 = c22 + l[1].length * p[1];
-        [
-            [l[0].com_offset * p[0], z, z],
-            [c11 + l[0].length * p[0], c11, z],
-            [c21 + l[0].length * p[0], c21, c22],
-        ]
-    }
-
-    /// g(q) = Σ_j m_j g J_cjᵀ [0 1]ᵀ from the centre-of-mass Jacobian columns.
-    fn gravity_from_columns(
-        &self,
-        cols: &[[Vector2<f64>; JOINTS]; JOINTS],
-        gravity: f64,
-    ) -> Vector3<f64> {
-        let mut g = Vector3::zeros();
-        for k in 0..JOINTS {
-            let mut v = 0.0;
-            for j in k..JOINTS {
-                v += self.links[j].mass * cols[j][k].y;
-            }
-            g[k] = gravity * v;
-        }
-        g
+        let [l0, l1, l2] = &self.links;
+        let g2 = l2.mass * l2.com_offset * u[2].x;
+        let g1 = (l1.mass * l1.com_offset + l2.mass * l1.length) * u[1].x + g2;
+        let g0 = (l0.mass * l0.com_offset + (l1.mass + l2.mass) * l0.length) * u[0].x + g1;
+        Vector3::new(gravity * g0, gravity * g1, gravity * g2)
     }
 
     /// Mass matrix, Coriolis/centripetal vector and gravity torques at (q, q̇) in one pass.
@@ -493,13 +468,10 @@ impl Finger {
             (t01 + t02) * w[0] - t12 * (w[2] - w[1]),
             t02 * w[0] + t12 * w[1],
         );
-        let g2 = m2 * r2 * u[2].x;
-        let g1 = (m1 * r1 + m2 * l1.length) * u[1].x + g2;
-        let g0 = (l0.mass * r0 + (m1 + m2) * l0.length) * u[0].x + g1;
         FingerDynamics {
             mass,
             coriolis,
-            gravity: Vector3::new(gravity * g0, gravity * g1, gravity * g2),
+            gravity: self.gravity_with(u, gravity),
         }
     }
 
