@@ -420,8 +420,8 @@ impl Finger {
     /// Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj), Σ_j m_j J_cjᵀ J̇_cj q̇ and Σ_j m_j g J_cjᵀ [0 1]ᵀ
     /// written out in the cosines c_ab = u_a·u_b and sines s_ab = u_a × u_b of the differences
     /// of the link angles (docs/model.md, "Fingers"), about a third of the operations of
-    /// the Jacobian products ([`Self::mass_matrix`], [`Self::coriolis_matrix`], which the tests
-    /// hold it to).
+    /// the Jacobian products ([`Self::mass_matrix`], [`Self::coriolis_matrix`], to which the
+    /// tests hold M and C q̇; g they hold to the gradient of the potential energy).
     #[inline]
     fn dynamics_with(
         &self,
