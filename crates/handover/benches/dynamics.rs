@@ -2,7 +2,9 @@
 //! at the default object pose, both hands holding):
 //!
 //! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 0.45 µs), and
-//!   `grasp/evaluate_into` the same written into a reused `Evaluation`;
+//!   `grasp/evaluate_into` the same written into a reused `Evaluation`; `grasp/evaluate_stage`
+//!   one as an integrator's inner stage makes it (the touching fingers' contact frames only,
+//!   the directions rotated from the last full evaluation's: five of a step's six);
 //! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
 //!   pairs of controller updates);
@@ -19,7 +21,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
 use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
-use handover::dynamics::{self, Evaluation};
+use handover::dynamics::{self, Evaluation, Frames};
 use handover::integrate::dopri5_step;
 use handover::model::{Hand, FINGERS, OBJECT};
 use handover::sim::{NoObserver, Simulation, Vector};
@@ -51,6 +53,27 @@ fn bench_grasp(c: &mut Criterion) {
                 black_box(&g.state),
                 black_box(&tau),
                 &mut scratch,
+            )
+        })
+    });
+    // An integrator's inner stage: the touching fingers' contact frames only, the link and
+    // object directions rotated from those of the last full evaluation (here at the same
+    // state), as five of the six evaluations of a Dormand–Prince step are made.
+    let mut stage = Evaluation::zeroed();
+    dynamics::evaluate_into(&g.model, &g.state, &tau, &mut stage).expect("the grasp evaluates");
+    group.bench_function("evaluate_stage", |b| {
+        b.iter(|| {
+            dynamics::state_frames_into(
+                black_box(&g.model),
+                black_box(&g.state),
+                Frames::Touching,
+                &mut stage,
+            );
+            dynamics::solve_into(
+                black_box(&g.model),
+                black_box(&g.state),
+                black_box(&tau),
+                &mut stage,
             )
         })
     });
