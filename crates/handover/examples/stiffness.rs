@@ -10,11 +10,12 @@
 //! oscillatory pair and the step at which the fastest real mode reaches the Dormand–Prince
 //! method's stability limit on the negative real axis (h |λ| ≈ 3.31): where a phase's steps sit
 //! at that bound, the step is set by stability, not by accuracy (`fig1_steps` prints the steps
-//! per phase).
+//! per phase). Once nothing touches the object (it has dropped), the held part is shown as `–`.
 
 use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
 use handover::model::{DOF, FINGERS};
-use handover::scenario::{presets, Scenario};
+use handover::scenario::load::{load, Origin, Source};
+use handover::scenario::presets;
 use handover::sim::{NoObserver, Termination};
 use handover::state::ContactMode;
 use nalgebra::{Complex, DMatrix};
@@ -30,7 +31,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let text = presets::find(&preset)
         .ok_or_else(|| format!("no preset {preset:?} (see `handover presets`)"))?
         .text;
-    let scenario: Scenario = toml::from_str(text)?;
+    // As the command line loads a preset: a recorded receiver gets its embedded recording.
+    let source = Source {
+        origin: Origin::Preset(preset.clone()),
+        text: text.into(),
+    };
+    let mut loaded = load(source, &[])?;
+    loaded.resolve_recording(|path| Err(format!("{} is not embedded", path.display())))?;
+    let scenario = loaded.scenario;
     println!("{preset}: the closed loop's fastest modes");
     println!("        fingers  held part (touching fingers, object)     free fingers");
     println!("t [s]   1234     real λ [1/s]  pair [1/s]  step [ms]   real λ [1/s]");
@@ -39,12 +47,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sc.timeline.end = t;
         let mut sim = sc
             .build()
-            .map_err(|e| format!("the scenario is invalid: {e:?}"))?;
+            .map_err(|e| format!("the scenario does not build: {e:?}"))?;
         sim.options.record_interval = None;
         let report = sim.run(&mut NoObserver);
-        if let Termination::Failed(e) = report.termination {
-            return Err(format!("the run to t = {t} s failed: {e}").into());
-        }
+        let dropped = match report.termination {
+            Termination::Failed(e) => {
+                return Err(format!("the run to t = {t} s failed: {e}").into())
+            }
+            Termination::Dropped => true,
+            Termination::EndTime => false,
+        };
         let d = &sim.data;
         let y = vector_of(&d.state, &d.quadrature);
         let n = 2 * DOF;
@@ -78,7 +90,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut bodies: Vec<usize> = (0..FINGERS)
                 .filter(|&i| !state.locked[i] && state.modes[i].touching() == held)
                 .collect();
-            if held {
+            if held && !bodies.is_empty() {
                 bodies.push(FINGERS);
             }
             let coordinates: Vec<usize> = bodies.iter().flat_map(|b| 3 * b..3 * b + 3).collect();
@@ -95,7 +107,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let largest = |oscillatory: bool| {
                 eigenvalues
                     .iter()
-                    .filter(|z| (z.im.abs() > 1e-6 * z.norm()) == oscillatory)
+                    .filter(|z| z.norm() > 1e-6 && (z.im.abs() > 1e-6 * z.norm()) == oscillatory)
                     .max_by(|a, b| a.norm().total_cmp(&b.norm()))
                     .copied()
             };
@@ -124,12 +136,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             format!("{:.1}", 1e3 * REAL_AXIS_LIMIT / z.re.abs())
         });
         println!(
-            "{t:5.2}   {modes:<8} {:>12}  {:<11} {:>9} {:>14}",
+            "{:5.2}   {modes:<8} {:>12}  {:<11} {:>9} {:>14}",
+            state.time,
             real(held_real),
             pair(held_pair),
             bound,
             real(free_real),
         );
+        if dropped {
+            println!(
+                "the object dropped: the run ends at t = {:.3} s",
+                state.time
+            );
+            break;
+        }
     }
     Ok(())
 }
