@@ -6,14 +6,17 @@
 //! cargo run --release -p handover --example stiffness [PRESET]
 //! ```
 //!
-//! For each instant it prints the contact modes, the fastest real eigenvalue, the fastest
-//! oscillatory pair and the step at which the fastest real mode reaches the Dormand–Prince
-//! method's stability limit on the negative real axis (h |λ| ≈ 3.31): where a phase's steps sit
-//! at that bound, the step is set by stability, not by accuracy (`fig1_steps` prints the steps
-//! per phase). Once nothing touches the object (it has dropped), the held part is shown as `–`.
+//! For each instant it prints the contact modes (`R` rolling, `S` sliding, `-` separated, `L`
+//! locked) and, for the held part (the object and the hands holding it), the fastest real
+//! eigenvalue, the fastest oscillatory pair and the step at which the fastest real mode reaches
+//! the Dormand–Prince method's stability limit on the negative real axis (h |λ| ≈ 3.31): where a
+//! phase's steps sit at that bound, the step is set by stability, not by accuracy (`fig1_steps`
+//! prints the steps per phase). The free hands' fingers (an opened giver's, which coast apart)
+//! get their fastest real eigenvalue of their own. Once nothing touches the object (it has
+//! dropped), the held part is shown as `–`.
 
 use handover::closed_loop::{vector_field, vector_of, ClosedLoop};
-use handover::model::{DOF, FINGERS};
+use handover::model::{hand_of, DOF, FINGERS};
 use handover::scenario::load::{load, Origin, Source};
 use handover::scenario::presets;
 use handover::sim::{NoObserver, Termination};
@@ -40,7 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     loaded.resolve_recording(|path| Err(format!("{} is not embedded", path.display())))?;
     let scenario = loaded.scenario;
     println!("{preset}: the closed loop's fastest modes");
-    println!("        fingers  held part (touching fingers, object)     free fingers");
+    println!("        fingers  held part (object, holding hands)        free hands");
     println!("t [s]   1234     real λ [1/s]  pair [1/s]  step [ms]   real λ [1/s]");
     for t in INSTANTS.into_iter().filter(|&t| t < scenario.timeline.end) {
         let mut sc = scenario.clone();
@@ -82,13 +85,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 jacobian[(i, j)] = (fp[i] - fm[i]) / (2.0 * e);
             }
         }
-        // Separated fingers do not act on the object: the Jacobian is block-triangular, and the
-        // held part (the touching fingers and the object) and the free fingers have their own
-        // eigenvalues (locked fingers none).
+        // A hand none of whose fingers touches the object neither acts on it nor reads it (its
+        // controller reads its own joints only), so the Jacobian is block-diagonal between the
+        // held part (the object and the hands holding it, a separated finger of such a hand
+        // included: its controller couples it to its partner) and the free hands' fingers, and
+        // each part has its own eigenvalues (locked fingers none).
         let state = &d.state;
+        let holds = |i: usize| {
+            hand_of(i)
+                .fingers()
+                .iter()
+                .any(|&k| state.modes[k].touching())
+        };
         let part = |held: bool| -> Vec<usize> {
             let mut bodies: Vec<usize> = (0..FINGERS)
-                .filter(|&i| !state.locked[i] && state.modes[i].touching() == held)
+                .filter(|&i| !state.locked[i] && holds(i) == held)
                 .collect();
             if held && !bodies.is_empty() {
                 bodies.push(FINGERS);
