@@ -4,8 +4,7 @@
 //! while it coasts, whose impact is located as without coasting.
 
 mod common;
-use common::physical_events;
-use handover::control::HandMode;
+use common::{move_open_target, physical_events};
 use handover::scenario::Scenario;
 use handover::sim::{EventKind, NoObserver, Observer, Report, Sample, Simulation, Termination};
 
@@ -123,18 +122,8 @@ fn a_coasting_finger_driven_into_the_object_strikes_it_when_it_would_without_coa
     let mut base = fig1_opened_at_7_5s();
     // The giver's first fingertip is driven back to the object's centre: it swings into the
     // face it let go of.
-    let HandMode::Open {
-        mut targets,
-        orientations,
-    } = base.data.hands[0].mode
-    else {
-        panic!("the giver is open at 7.5 s");
-    };
-    targets[0] = base.data.state.object_position();
-    base.data.hands[0].mode = HandMode::Open {
-        targets,
-        orientations,
-    };
+    let centre = base.data.state.object_position();
+    move_open_target(&mut base, 0, |_| centre);
     // It strikes the face about 19 ms later; the run ends before the impacts that follow.
     base.options.end_time = 7.519;
     let runs = [false, true].map(|coast| {

@@ -3,8 +3,7 @@
 //! finger woken by its hand's set points changing.
 
 mod common;
-use common::physical_events;
-use handover::control::HandMode;
+use common::{move_open_target, physical_events};
 use handover::scenario::Scenario;
 use handover::sim::{EventKind, Observer, Report, Sample, SleepChange};
 
@@ -110,18 +109,7 @@ fn a_sleeping_finger_is_held_still_and_wakes_when_its_set_points_change() {
     let q = sim.data.state.joint_angles(0);
     assert_eq!(sim.data.state.joint_rates(0).amax(), 0.0);
     // The giver's set points change between segments: its opening target moves.
-    let HandMode::Open {
-        mut targets,
-        orientations,
-    } = sim.data.hands[0].mode
-    else {
-        panic!("the giver is open at 10 s");
-    };
-    targets[0].y += 0.01;
-    sim.data.hands[0].mode = HandMode::Open {
-        targets,
-        orientations,
-    };
+    move_open_target(&mut sim, 0, |t| t + nalgebra::Vector2::new(0.0, 0.01));
     sim.options.end_time = 10.5;
     let second = sim.run(&mut handover::sim::NoObserver);
     assert_eq!(second.termination, handover::sim::Termination::EndTime);

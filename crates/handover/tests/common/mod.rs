@@ -154,3 +154,24 @@ pub fn physical_events(r: &handover::sim::Report) -> Vec<(f64, handover::sim::Ev
         .map(|e| (e.time, e.kind))
         .collect()
 }
+
+/// Moves the opening target of the opened giver's finger `finger` (0 or 1) to `to(target)`:
+/// new set points, as a resumed segment would be given them.
+pub fn move_open_target(
+    sim: &mut handover::sim::Simulation,
+    finger: usize,
+    to: impl FnOnce(nalgebra::Vector2<f64>) -> nalgebra::Vector2<f64>,
+) {
+    let handover::control::HandMode::Open {
+        mut targets,
+        orientations,
+    } = sim.data.hands[0].mode
+    else {
+        panic!("the giver is open at t = {} s", sim.data.state.time);
+    };
+    targets[finger] = to(targets[finger]);
+    sim.data.hands[0].mode = handover::control::HandMode::Open {
+        targets,
+        orientations,
+    };
+}
