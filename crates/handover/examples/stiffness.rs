@@ -41,17 +41,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut loaded = load(source, &[])?;
     loaded.resolve_recording(|path| Err(format!("{} is not embedded", path.display())))?;
-    let scenario = loaded.scenario;
+    let end = loaded.scenario.timeline.end;
+    let mut sim = loaded.build()?;
+    sim.options.record_interval = None;
     println!("{preset}: the closed loop's fastest modes");
     println!("        fingers  held part (object, holding hands)        free hands");
     println!("t [s]   1234     real λ [1/s]  pair [1/s]  step [ms]   real λ [1/s]");
-    for t in INSTANTS.into_iter().filter(|&t| t < scenario.timeline.end) {
-        let mut sc = scenario.clone();
-        sc.timeline.end = t;
-        let mut sim = sc
-            .build()
-            .map_err(|e| format!("the scenario does not build: {e:?}"))?;
-        sim.options.record_interval = None;
+    // One run, resumed from instant to instant.
+    for t in INSTANTS.into_iter().filter(|&t| t < end) {
+        sim.options.end_time = t;
         let report = sim.run(&mut NoObserver);
         let dropped = match report.termination {
             Termination::Failed(e) => {
