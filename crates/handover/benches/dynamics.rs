@@ -232,7 +232,15 @@ fn bench_scenarios(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(6))
         .sample_size(10);
-    for (name, sim) in [("fig1", fig1()), ("one_hand_3s", one_hand())] {
+    // The Fig. 1 run by the Dormand–Prince 5(4) pair alone (`simulation.high_order = false`),
+    // against which the default's 8(5,3) steps are measured.
+    let mut five = fig1();
+    five.options.high_order = false;
+    for (name, sim) in [
+        ("fig1", fig1()),
+        ("fig1_five", five),
+        ("one_hand_3s", one_hand()),
+    ] {
         // Printed once, and only when the benchmark is selected.
         let mut printed = false;
         group.bench_function(name, |b| {

@@ -2,10 +2,11 @@
 //! rejected steps and evaluations up to each phase boundary, and the time of one whole run.
 //!
 //! ```sh
-//! cargo run --release -p handover --example fig1_steps [REPEATS] [--no-phases]
+//! cargo run --release -p handover --example fig1_steps [REPEATS] [--no-phases] [--five]
 //! ```
 //!
-//! `--no-phases` runs only the timed runs (for an instruction count of whole runs).
+//! `--no-phases` runs only the timed runs (for an instruction count of whole runs); `--five`
+//! steps by the Dormand–Prince 5(4) pair alone (`simulation.high_order = false`).
 //!
 //! The phases: 0–1.5 s the grasp settling, 1.5–5.5 s holding, 5.5–6.5 s the receiver's
 //! approach and grasp, 6.5–7.5 s the transfer and the release, 7.5–12 s the receiver alone.
@@ -24,9 +25,11 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(1);
+    let five = std::env::args().any(|a| a == "--five");
     let build = |end: f64| {
         let mut sc = Scenario::default();
         sc.timeline.end = end;
+        sc.simulation.high_order = !five;
         let mut sim = sc.build().expect("the default scenario builds");
         sim.options.record_interval = None;
         sim

@@ -1,5 +1,10 @@
-//! The Dormand–Prince 5(4) embedded Runge–Kutta pair with its 4th-order continuous extension
-//! (Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4–II.6), on fixed-size vectors.
+//! Two embedded Runge–Kutta pairs of Dormand and Prince on fixed-size vectors (Hairer, Nørsett &
+//! Wanner, *Solving ODEs I*, §II.4–II.6, II.10): the 5(4) pair with its 4th-order continuous
+//! extension, six evaluations a step; and the 8(5,3) pair "DOP853", twelve evaluations a step,
+//! whose 7th-order continuous extension takes three more, made only for a step whose dense output
+//! is read ([`dop853_dense_into`]). The 5(4) pair is the cheaper where stability or the largest
+//! step bounds the step, the 8(5,3) pair where accuracy does (the simulation chooses between
+//! them step by step).
 //!
 //! Only the single step lives here: the simulation loop decides acceptance, step size, event
 //! location on the dense output, and projection onto the constraints between steps. It is written
@@ -56,6 +61,46 @@ pub struct Tolerance<const N: usize> {
     pub absolute: SVector<f64, N>,
 }
 
+/// The Runge–Kutta pair a step is taken with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Dormand–Prince 5(4), six evaluations a step ([`dopri5_step_into`]).
+    DormandPrince54,
+    /// Dormand–Prince 8(5,3), twelve evaluations a step ([`dop853_step_into`]).
+    Dop853,
+}
+
+impl Method {
+    /// Evaluations of the vector field in one step (the first stage is the step before's last).
+    pub const fn evaluations(self) -> u64 {
+        match self {
+            Method::DormandPrince54 => 6,
+            Method::Dop853 => 12,
+        }
+    }
+
+    /// The factor of the next step size after a step with scaled error `error`.
+    pub fn step_factor(self, error: f64) -> f64 {
+        match self {
+            Method::DormandPrince54 => step_factor(error),
+            Method::Dop853 => dop853_step_factor(error),
+        }
+    }
+}
+
+/// Which continuous extension a step's dense output holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dense {
+    /// The 5(4) pair's, of 4th order.
+    Fourth,
+    /// The 8(5,3) pair's before its three extra stages: the cubic Hermite interpolant of the step's
+    /// ends (its values and derivatives there), until [`dop853_dense_into`] makes it
+    /// [`Dense::Seventh`].
+    Hermite,
+    /// The 8(5,3) pair's, of 7th order.
+    Seventh,
+}
+
 /// One attempted step from (t0, y0) of size h, with its error estimate and dense output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step<const N: usize> {
@@ -69,7 +114,11 @@ pub struct Step<const N: usize> {
     pub dy1: SVector<f64, N>,
     /// Scaled RMS error estimate: ≤ 1 means the step meets the tolerance.
     pub error: f64,
-    dense: [SVector<f64, N>; 5],
+    /// Which continuous extension `dense` holds.
+    pub dense_output: Dense,
+    /// y0 and the coefficients of the continuous extension in s = (t − t0)/h (the first five for
+    /// [`Dense::Fourth`]).
+    dense: [SVector<f64, N>; 8],
 }
 
 impl<const N: usize> Step<N> {
@@ -81,16 +130,23 @@ impl<const N: usize> Step<N> {
             y1: SVector::zeros(),
             dy1: SVector::zeros(),
             error: 0.0,
-            dense: [SVector::zeros(); 5],
+            dense_output: Dense::Fourth,
+            dense: [SVector::zeros(); 8],
         }
     }
 
-    /// The dense-output state at time `t` within the step (4th order).
+    /// The dense-output state at time `t` within the step (of the order of [`Self::dense_output`]).
     pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
         let s = (t - self.t0) / self.h;
         let s1 = 1.0 - s;
         let d = &self.dense;
-        d[0] + (d[1] + (d[2] + (d[3] + d[4] * s1) * s) * s1) * s
+        match self.dense_output {
+            Dense::Fourth => d[0] + (d[1] + (d[2] + (d[3] + d[4] * s1) * s) * s1) * s,
+            Dense::Hermite | Dense::Seventh => {
+                let high = d[5] + (d[6] + d[7] * s) * s1;
+                d[0] + (d[1] + (d[2] + (d[3] + (d[4] + high * s) * s1) * s) * s1) * s
+            }
+        }
     }
 
     /// End of the step [s].
@@ -167,7 +223,8 @@ pub fn dopri5_step_into<const N: usize, E>(
     let r3 = k1 * h - r2;
     let r4 = r2 - k7 * h - r3;
     let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
-    step.dense = [*y0, r2, r3, r4, r5];
+    step.dense[..5].copy_from_slice(&[*y0, r2, r3, r4, r5]);
+    step.dense_output = Dense::Fourth;
     step.t0 = t0;
     step.h = h;
     step.error = if error.is_finite() {
@@ -176,6 +233,360 @@ pub fn dopri5_step_into<const N: usize, E>(
         f64::INFINITY
     };
     Ok(())
+}
+
+/// The stage derivatives of a DOP853 step, kept for its dense output: k_1 … k_12, f(t0 + h, y1)
+/// and the continuous extension's three stages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dop853Stages<const N: usize> {
+    k: [SVector<f64, N>; 16],
+}
+
+impl<const N: usize> Dop853Stages<N> {
+    /// Every stage zero.
+    pub fn zeroed() -> Self {
+        Dop853Stages {
+            k: [SVector::zeros(); 16],
+        }
+    }
+}
+
+/// The DOP853 coefficients (Hairer's `dop853.f`; Hairer, Nørsett & Wanner §II.10), 0-based:
+/// stage i evaluates at t0 + c_i h, y0 + h Σ_j a_ij k_j.
+#[allow(clippy::excessive_precision)]
+mod dop853 {
+    /// Nodes c_i of the sixteen stages (twelve of the step, the step's end, three of the dense
+    /// output).
+    pub(super) const C: [f64; 16] = [
+        0.0,
+        0.526001519587677318785587544488e-01,
+        0.789002279381515978178381316732e-01,
+        0.118350341907227396726757197510,
+        0.281649658092772603273242802490,
+        0.333333333333333333333333333333,
+        0.25,
+        0.307692307692307692307692307692,
+        0.651282051282051282051282051282,
+        0.6,
+        0.857142857142857142857142857142,
+        1.0,
+        1.0,
+        0.1,
+        0.2,
+        0.777777777777777777777777777778,
+    ];
+    /// Rows a_ij of the stages (their nonzero entries, as (j, a_ij)); row 12 is the solution's
+    /// weights b_j.
+    pub(super) const A: [&[(usize, f64)]; 16] = [
+        &[],
+        &[(0, 5.26001519587677318785587544488e-2)],
+        &[
+            (0, 1.97250569845378994544595329183e-2),
+            (1, 5.91751709536136983633785987549e-2),
+        ],
+        &[
+            (0, 2.95875854768068491816892993775e-2),
+            (2, 8.87627564304205475450678981324e-2),
+        ],
+        &[
+            (0, 2.41365134159266685502369798665e-1),
+            (2, -8.84549479328286085344864962717e-1),
+            (3, 9.24834003261792003115737966543e-1),
+        ],
+        &[
+            (0, 3.7037037037037037037037037037e-2),
+            (3, 1.70828608729473871279604482173e-1),
+            (4, 1.25467687566822425016691814123e-1),
+        ],
+        &[
+            (0, 3.7109375e-2),
+            (3, 1.70252211019544039314978060272e-1),
+            (4, 6.02165389804559606850219397283e-2),
+            (5, -1.7578125e-2),
+        ],
+        &[
+            (0, 3.70920001185047927108779319836e-2),
+            (3, 1.70383925712239993810214054705e-1),
+            (4, 1.07262030446373284651809199168e-1),
+            (5, -1.53194377486244017527936158236e-2),
+            (6, 8.27378916381402288758473766002e-3),
+        ],
+        &[
+            (0, 6.24110958716075717114429577812e-1),
+            (3, -3.36089262944694129406857109825),
+            (4, -8.68219346841726006818189891453e-1),
+            (5, 2.75920996994467083049415600797e1),
+            (6, 2.01540675504778934086186788979e1),
+            (7, -4.34898841810699588477366255144e1),
+        ],
+        &[
+            (0, 4.77662536438264365890433908527e-1),
+            (3, -2.48811461997166764192642586468),
+            (4, -5.90290826836842996371446475743e-1),
+            (5, 2.12300514481811942347288949897e1),
+            (6, 1.52792336328824235832596922938e1),
+            (7, -3.32882109689848629194453265587e1),
+            (8, -2.03312017085086261358222928593e-2),
+        ],
+        &[
+            (0, -9.3714243008598732571704021658e-1),
+            (3, 5.18637242884406370830023853209),
+            (4, 1.09143734899672957818500254654),
+            (5, -8.14978701074692612513997267357),
+            (6, -1.85200656599969598641566180701e1),
+            (7, 2.27394870993505042818970056734e1),
+            (8, 2.49360555267965238987089396762),
+            (9, -3.0467644718982195003823669022),
+        ],
+        &[
+            (0, 2.27331014751653820792359768449),
+            (3, -1.05344954667372501984066689879e1),
+            (4, -2.00087205822486249909675718444),
+            (5, -1.79589318631187989172765950534e1),
+            (6, 2.79488845294199600508499808837e1),
+            (7, -2.85899827713502369474065508674),
+            (8, -8.87285693353062954433549289258),
+            (9, 1.23605671757943030647266201528e1),
+            (10, 6.43392746015763530355970484046e-1),
+        ],
+        &[
+            (0, 5.42937341165687622380535766363e-2),
+            (5, 4.45031289275240888144113950566),
+            (6, 1.89151789931450038304281599044),
+            (7, -5.8012039600105847814672114227),
+            (8, 3.1116436695781989440891606237e-1),
+            (9, -1.52160949662516078556178806805e-1),
+            (10, 2.01365400804030348374776537501e-1),
+            (11, 4.47106157277725905176885569043e-2),
+        ],
+        &[
+            (0, 5.61675022830479523392909219681e-2),
+            (6, 2.53500210216624811088794765333e-1),
+            (7, -2.46239037470802489917441475441e-1),
+            (8, -1.24191423263816360469010140626e-1),
+            (9, 1.5329179827876569731206322685e-1),
+            (10, 8.20105229563468988491666602057e-3),
+            (11, 7.56789766054569976138603589584e-3),
+            (12, -8.298e-3),
+        ],
+        &[
+            (0, 3.18346481635021405060768473261e-2),
+            (5, 2.83009096723667755288322961402e-2),
+            (6, 5.35419883074385676223797384372e-2),
+            (7, -5.49237485713909884646569340306e-2),
+            (10, -1.08347328697249322858509316994e-4),
+            (11, 3.82571090835658412954920192323e-4),
+            (12, -3.40465008687404560802977114492e-4),
+            (13, 1.41312443674632500278074618366e-1),
+        ],
+        &[
+            (0, -4.28896301583791923408573538692e-1),
+            (5, -4.69762141536116384314449447206),
+            (6, 7.68342119606259904184240953878),
+            (7, 4.06898981839711007970213554331),
+            (8, 3.56727187455281109270669543021e-1),
+            (12, -1.39902416515901462129418009734e-3),
+            (13, 2.9475147891527723389556272149),
+            (14, -9.15095847217987001081870187138),
+        ],
+    ];
+    /// Weights of the 5th-order error estimator (Hairer's ER).
+    pub(super) const E5: &[(usize, f64)] = &[
+        (0, 0.1312004499419488073250102996e-01),
+        (5, -0.1225156446376204440720569753e+01),
+        (6, -0.4957589496572501915214079952),
+        (7, 0.1664377182454986536961530415e+01),
+        (8, -0.3503288487499736816886487290),
+        (9, 0.3341791187130174790297318841),
+        (10, 0.8192320648511571246570742613e-01),
+        (11, -0.2235530786388629525884427845e-01),
+    ];
+    /// The 3rd-order estimator's weights subtracted from b (Hairer's BHH).
+    pub(super) const BHH: &[(usize, f64)] = &[
+        (0, 0.244094488188976377952755905512),
+        (8, 0.733846688281611857341361741547),
+        (11, 0.220588235294117647058823529412e-1),
+    ];
+    /// Coefficients of the dense output's four highest terms (Hairer's D).
+    pub(super) const D: [&[(usize, f64)]; 4] = [
+        &[
+            (0, -0.84289382761090128651353491142e1),
+            (5, 0.56671495351937776962531783590),
+            (6, -0.30689499459498916912797304727e1),
+            (7, 0.23846676565120698287728149680e1),
+            (8, 0.21170345824450282767155149946e1),
+            (9, -0.87139158377797299206789907490),
+            (10, 0.22404374302607882758541771650e1),
+            (11, 0.63157877876946881815570249290),
+            (12, -0.88990336451333310820698117400e-1),
+            (13, 0.18148505520854727256656404962e2),
+            (14, -0.91946323924783554000451984436e1),
+            (15, -0.44360363875948939664310572000e1),
+        ],
+        &[
+            (0, 0.10427508642579134603413151009e2),
+            (5, 0.24228349177525818288430175319e3),
+            (6, 0.16520045171727028198505394887e3),
+            (7, -0.37454675472269020279518312152e3),
+            (8, -0.22113666853125306036270938578e2),
+            (9, 0.77334326684722638389603898808e1),
+            (10, -0.30674084731089398182061213626e2),
+            (11, -0.93321305264302278729567221706e1),
+            (12, 0.15697238121770843886131091075e2),
+            (13, -0.31139403219565177677282850411e2),
+            (14, -0.93529243588444783865713862664e1),
+            (15, 0.35816841486394083752465898540e2),
+        ],
+        &[
+            (0, 0.19985053242002433820987653617e2),
+            (5, -0.38703730874935176555105901742e3),
+            (6, -0.18917813819516756882830838328e3),
+            (7, 0.52780815920542364900561016686e3),
+            (8, -0.11573902539959630126141871134e2),
+            (9, 0.68812326946963000169666922661e1),
+            (10, -0.10006050966910838403183860980e1),
+            (11, 0.77771377980534432092869265740),
+            (12, -0.27782057523535084065932004339e1),
+            (13, -0.60196695231264120758267380846e2),
+            (14, 0.84320405506677161018159903784e2),
+            (15, 0.11992291136182789328035130030e2),
+        ],
+        &[
+            (0, -0.25693933462703749003312586129e2),
+            (5, -0.15418974869023643374053993627e3),
+            (6, -0.23152937917604549567536039109e3),
+            (7, 0.35763911791061412378285349910e3),
+            (8, 0.93405324183624310003907691704e2),
+            (9, -0.37458323136451633156875139351e2),
+            (10, 0.10409964950896230045147246184e3),
+            (11, 0.29840293426660503123344363579e2),
+            (12, -0.43533456590011143754432175058e2),
+            (13, 0.96324553959188282948394950600e2),
+            (14, -0.39177261675615439165231486172e2),
+            (15, -0.14972683625798562581422125276e3),
+        ],
+    ];
+}
+
+/// y0 + h Σ_j a_j k_j over the nonzero coefficients `row`.
+#[inline(always)]
+fn stage_point<const N: usize>(
+    y0: &SVector<f64, N>,
+    h: f64,
+    row: &[(usize, f64)],
+    k: &[SVector<f64, N>; 16],
+) -> SVector<f64, N> {
+    y0 + combination(row, k) * h
+}
+
+/// Σ_j a_j k_j over the nonzero coefficients `row`.
+#[inline(always)]
+fn combination<const N: usize>(row: &[(usize, f64)], k: &[SVector<f64, N>; 16]) -> SVector<f64, N> {
+    let mut y = SVector::<f64, N>::zeros();
+    for &(j, a) in row {
+        y.axpy(a, &k[j], 1.0);
+    }
+    y
+}
+
+/// One DOP853 step (the 8(5,3) pair: 8th-order solution, its error estimated from the 5th- and
+/// 3rd-order embedded ones as in Hairer's code), written into `step`; `f(t, y, ẏ)` is the vector
+/// field, `dy0` = f(t0, y0), and the stages are kept in `stages` for [`dop853_dense_into`].
+/// Twelve evaluations, the last at the step's end (`step.dy1`, first same as last). Its dense
+/// output is the cubic Hermite interpolant ([`Dense::Hermite`]) until completed.
+#[allow(clippy::too_many_arguments)]
+pub fn dop853_step_into<const N: usize, E>(
+    f: &mut impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>) -> Result<(), E>,
+    t0: f64,
+    y0: &SVector<f64, N>,
+    dy0: &SVector<f64, N>,
+    h: f64,
+    tol: &Tolerance<N>,
+    stages: &mut Dop853Stages<N>,
+    step: &mut Step<N>,
+) -> Result<(), E> {
+    use dop853::{A, BHH, C, E5};
+    let k = &mut stages.k;
+    k[0] = *dy0;
+    for i in 1..12 {
+        let y = stage_point(y0, h, A[i], k);
+        f(t0 + C[i] * h, &y, &mut k[i])?;
+    }
+    let weighted = combination(A[12], k);
+    step.y1 = y0 + weighted * h;
+    f(t0 + h, &step.y1, &mut step.dy1)?;
+    k[12] = step.dy1;
+    let (y1, dy1) = (&step.y1, &step.dy1);
+    // The 5th-order estimate and the 3rd-order one (b − b̂, in Hairer's scaling), each per unit h.
+    let e5 = combination(E5, k);
+    let mut e3 = weighted;
+    for &(j, b) in BHH {
+        e3.axpy(-b, &k[j], 1.0);
+    }
+    let (mut sum5, mut sum3) = (0.0, 0.0);
+    for i in 0..N {
+        let sc = tol.absolute[i] + tol.relative * y0[i].abs().max(y1[i].abs());
+        sum5 += (e5[i] / sc).powi(2);
+        sum3 += (e3[i] / sc).powi(2);
+    }
+    let denominator = sum5 + 0.01 * sum3;
+    let error = if denominator > 0.0 {
+        h.abs() * sum5 / (denominator * N as f64).sqrt()
+    } else {
+        0.0
+    };
+    let delta = y1 - y0;
+    let d = &mut step.dense;
+    d[0] = *y0;
+    d[1] = delta;
+    d[2] = dy0 * h - delta;
+    d[3] = delta * 2.0 - (dy0 + dy1) * h;
+    for term in &mut d[4..] {
+        *term = SVector::zeros();
+    }
+    step.dense_output = Dense::Hermite;
+    step.t0 = t0;
+    step.h = h;
+    step.error = if error.is_finite() {
+        error
+    } else {
+        f64::INFINITY
+    };
+    Ok(())
+}
+
+/// Completes the dense output of the DOP853 step `step` whose stages are `stages` with its
+/// 7th-order continuous extension: three more evaluations of `f`, within the step. Nothing to do
+/// for a step whose dense output is complete already.
+pub fn dop853_dense_into<const N: usize, E>(
+    f: &mut impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>) -> Result<(), E>,
+    stages: &mut Dop853Stages<N>,
+    step: &mut Step<N>,
+) -> Result<(), E> {
+    use dop853::{A, C, D};
+    if step.dense_output != Dense::Hermite {
+        return Ok(());
+    }
+    let (t0, h, y0) = (step.t0, step.h, step.dense[0]);
+    let k = &mut stages.k;
+    for i in 13..16 {
+        let y = stage_point(&y0, h, A[i], k);
+        f(t0 + C[i] * h, &y, &mut k[i])?;
+    }
+    for (m, row) in D.iter().enumerate() {
+        step.dense[4 + m] = combination(row, k) * h;
+    }
+    step.dense_output = Dense::Seventh;
+    Ok(())
+}
+
+/// The step-size factor for the next DOP853 step after one with scaled error `error` (safety
+/// 0.9, exponent 1/8, bounded to [1/3, 6], as in Hairer's code).
+pub fn dop853_step_factor(error: f64) -> f64 {
+    if error <= 0.0 {
+        return 6.0;
+    }
+    (0.9 * error.powf(-1.0 / 8.0)).clamp(1.0 / 3.0, 6.0)
 }
 
 /// The step-size factor for the next step after a step with scaled error `error`
@@ -220,5 +631,48 @@ mod tests {
             dense_errs[0] / dense_errs[1] > 20.0,
             "dense order: {dense_errs:?}"
         );
+    }
+
+    /// DOP853 on y'' = −y against the exact solution: the step's local error O(h⁹), the 7th-order
+    /// dense output's O(h⁸), both interpolants exact at the step's ends; the cubic Hermite one
+    /// before completion is the poorer; the error estimate shrinks with h.
+    #[test]
+    fn dop853_step_and_dense_output_are_eighth_and_seventh_order() {
+        let mut f = |_t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| -> Result<(), ()> {
+            *dy = Vector2::new(y[1], -y[0]);
+            Ok(())
+        };
+        let tol = Tolerance {
+            relative: 1e-6,
+            absolute: Vector2::repeat(1e-6),
+        };
+        let y0 = Vector2::new(1.0, 0.0);
+        let dy0 = Vector2::new(0.0, -1.0);
+        let (mut errs, mut dense_errs, mut estimates) = (vec![], vec![], vec![]);
+        for h in [0.8, 0.4] {
+            let mut stages = Dop853Stages::zeroed();
+            let mut s = Step::zeroed();
+            dop853_step_into(&mut f, 0.0, &y0, &dy0, h, &tol, &mut stages, &mut s).unwrap();
+            errs.push((s.y1[0] - h.cos()).abs());
+            estimates.push(s.error);
+            let tm = 0.37 * h;
+            assert_eq!(s.dense_output, Dense::Hermite);
+            let hermite = (s.interpolate(tm)[0] - tm.cos()).abs();
+            assert!((s.interpolate(0.0) - y0).norm() < 1e-15);
+            assert!((s.interpolate(h) - s.y1).norm() < 1e-15);
+            dop853_dense_into(&mut f, &mut stages, &mut s).unwrap();
+            assert_eq!(s.dense_output, Dense::Seventh);
+            let seventh = (s.interpolate(tm)[0] - tm.cos()).abs();
+            dense_errs.push(seventh);
+            assert!(seventh < hermite / 100.0, "{seventh} vs Hermite {hermite}");
+            assert!((s.interpolate(0.0) - y0).norm() < 1e-15);
+            assert!((s.interpolate(h) - s.y1).norm() < 1e-15);
+        }
+        assert!(errs[0] / errs[1] > 256.0, "step order: {errs:?}");
+        assert!(
+            dense_errs[0] / dense_errs[1] > 128.0,
+            "dense order: {dense_errs:?}"
+        );
+        assert!(estimates[0] > estimates[1] * 100.0, "{estimates:?}");
     }
 }

@@ -186,7 +186,9 @@ fn accepted_steps_between_events_do_not_allocate() {
             info.bytes_total,
             (info.count_total as f64 - 1.0) / steps as f64,
         );
-        assert!(steps > 50, "{name}: {steps} steps");
+        // Enough steps that an allocation in any of them would show (the 8(5,3) pair takes
+        // about 40 over the four fingers' 0.4 s).
+        assert!(steps > 30, "{name}: {steps} steps");
         // The one allocation is `Report::events`, cloned from the (non-empty) event log.
         assert!(!report.events.is_empty());
         assert_eq!(info.count_total, 1, "{name}");

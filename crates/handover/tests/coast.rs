@@ -4,63 +4,13 @@
 //! while it coasts, whose impact is located as without coasting.
 
 mod common;
-use common::{move_open_target, physical_events};
+use common::observers::{traced, Trace};
+use common::{move_open_target, physical_events, preset, same_physical_events};
 use handover::scenario::Scenario;
-use handover::sim::{EventKind, NoObserver, Observer, Report, Sample, Simulation, Termination};
-
-/// One recorded instant: t [s], the object pose [m, m, rad], every joint angle [rad], and the
-/// actuators' work, friction loss and damping loss [J].
-type Instant = (f64, [f64; 3], [f64; 12], [f64; 3]);
-
-/// Records, at every recorded instant, the object pose, every joint angle and the quadratures.
-#[derive(Default)]
-struct Trace(Vec<Instant>);
-
-impl Observer for Trace {
-    fn sample(&mut self, s: &Sample) {
-        let p = s.state.object_position();
-        let q = std::array::from_fn(|k| s.state.position[k]);
-        self.0.push((
-            s.state.time,
-            [p.x, p.y, s.state.object_angle()],
-            q,
-            [s.actuator_work, s.friction_loss, s.damping_loss],
-        ));
-    }
-}
+use handover::sim::{EventKind, NoObserver, Report, Simulation, Termination};
 
 fn run(sc: &Scenario, coast: bool) -> (Report, Trace) {
-    let mut sim = sc.build().expect("the scenario builds");
-    sim.options.coast = coast;
-    let mut trace = Trace::default();
-    let report = sim.run(&mut trace);
-    (report, trace)
-}
-
-fn preset(name: &str) -> Scenario {
-    let text = match name {
-        "robot-giver-initiated" => include_str!("../../../scenarios/robot-giver-initiated.toml"),
-        "hexagon" => include_str!("../../../scenarios/hexagon.toml"),
-        "weak-giver-initiated" => include_str!("../../../scenarios/weak-giver-initiated.toml"),
-        _ => unreachable!(),
-    };
-    toml::from_str(text).expect("the preset parses")
-}
-
-fn same_physical_events(name: &str, a: &Report, b: &Report) {
-    let (ea, eb) = (physical_events(a), physical_events(b));
-    assert_eq!(ea.len(), eb.len(), "{name}: the events {ea:?} and {eb:?}");
-    for ((ta, ka), (tb, kb)) in ea.iter().zip(&eb) {
-        // An impact's impulses are compared by the callers, to their own tolerance.
-        let same = match (ka, kb) {
-            (EventKind::Impact { finger: fa, .. }, EventKind::Impact { finger: fb, .. }) => {
-                fa == fb
-            }
-            _ => ka == kb,
-        };
-        assert!(same, "{name}: {ka:?} and {kb:?}");
-        assert!((ta - tb).abs() <= 1e-8, "{name}: {ka:?} at {ta} and {tb}");
-    }
+    traced(sc, |o| o.coast = coast)
 }
 
 #[test]
@@ -81,7 +31,7 @@ fn coasting_changes_no_outcome_event_or_object_pose() {
         assert!(coasted.stats.coast_steps > 0, "{name}");
         assert!(coasted.stats.steps < apart.stats.steps, "{name}");
         assert!(coasted.stats.max_constraint_violation <= 1e-12, "{name}");
-        let (a, c) = (&trace_apart.0, &trace_coasted.0);
+        let (a, c) = (&trace_apart.instants, &trace_coasted.instants);
         assert_eq!(a.len(), c.len());
         for ((ta, pa, qa, ea), (tc, pc, qc, ec)) in a.iter().zip(c) {
             assert_eq!(ta, tc);

@@ -3,7 +3,7 @@
 
 use handover::analysis::metrics::RunMetrics;
 use handover::scenario::load::{load, Origin, Source};
-use handover::sim::{NoObserver, Prefix, Report, Simulation};
+use handover::sim::{NoObserver, Prefix, Report, Simulation, Termination};
 
 /// The default scenario with `sets` (dotted-key overrides), built to record nothing.
 fn built(sets: &[&str]) -> Simulation {
@@ -59,10 +59,8 @@ fn runs_that_differ_in_their_receiver_continue_from_one_prefix_bit_for_bit() {
         let forked = prefix.fork(&sample).expect("the sample shares the prefix");
         let a = run(sample);
         let b = run(forked);
-        assert!(
-            a.1.stats.steps > 1000 || a.1.end_time < 12.0,
-            "{what}: a whole run"
-        );
+        assert_eq!(a.1.termination, Termination::EndTime, "{what}: a whole run");
+        assert!(a.1.stats.steps > 500, "{what}: a whole run");
         assert_same_run(&a, &b, &what);
     }
 }

@@ -1,6 +1,8 @@
 //! A real hand: sampled control with a zero-order hold, sensors (quantisation, noise, rates,
 //! delay), torque limits and motor lag, and a controller whose finger model is off.
 
+mod common;
+use common::preset;
 use handover::analysis::{outcome, Outcome};
 use handover::model::{Finger, Hand, FINGERS};
 use handover::scenario::load::{load, Origin, Source};
@@ -441,16 +443,6 @@ fn the_motor_lag_is_the_exact_first_order_response_between_instants() {
         }
     }
     assert!(checked > 100, "{checked}");
-}
-
-/// The embedded preset `name`.
-fn preset(name: &str) -> Scenario {
-    toml::from_str(
-        handover::scenario::presets::find(name)
-            .expect("a preset")
-            .text,
-    )
-    .expect("the preset parses")
 }
 
 #[test]

@@ -15,7 +15,7 @@ use handover::control::{GraspController, GraspGains};
 use handover::dynamics::{self, contact_frame_on, feature_margin, ContactFrame};
 use handover::model::{Elbow, Feature, Friction, Model, Polygon, PolygonError, FINGERS, OBJECT};
 use handover::placement::{place_finger, placed_state, table_ii_joints, Placement};
-use handover::scenario::{presets, Scenario};
+use handover::scenario::Scenario;
 use handover::sim::{Event, EventKind, Options, Simulation, Termination};
 use handover::state::{ContactMode, State};
 use nalgebra::{Matrix2x3, Vector2, Vector3, Vector6};
@@ -24,6 +24,7 @@ use std::f64::consts::PI;
 
 mod common;
 use common::observers::Recorder;
+use common::preset;
 use common::reference::{
     gradient6, joint_angles, joint_rates, rel_err, rel_err_scalar, rot, row6, small_config, stack,
     H,
@@ -617,10 +618,6 @@ fn a_tip_dropped_onto_a_corner_strikes_the_vertex_at_the_located_instant_and_bal
 // ---------------------------------------------------------------------------------------------
 // 5. The presets: the weak receiver's drop over the corners, the wedge and the hexagon
 // ---------------------------------------------------------------------------------------------
-
-fn preset(name: &str) -> Scenario {
-    toml::from_str(presets::find(name).unwrap().text).unwrap()
-}
 
 #[test]
 fn the_weak_receivers_drop_meets_the_corners_without_overlap() {

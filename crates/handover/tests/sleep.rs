@@ -64,8 +64,9 @@ fn sleeping_changes_no_outcome_event_or_object_pose() {
                 sc.name
             );
         }
-        // Both opened giver fingers fall asleep, and the run takes fewer steps: of the main
-        // integration, or (while they coast) of their own.
+        // Both opened giver fingers fall asleep, and the run does less work: fewer evaluations
+        // of the main integration (whose steps may be fewer but of the 8(5,3) pair while the
+        // freed fingers are awake in it), or (while they coast) fewer steps of their own.
         let asleep = |r: &Report| {
             r.events
                 .iter()
@@ -89,7 +90,11 @@ fn sleeping_changes_no_outcome_event_or_object_pose() {
                 sc.name
             );
         } else {
-            assert!(slept.stats.steps < awake.stats.steps, "{}", sc.name);
+            assert!(
+                slept.stats.evaluations < awake.stats.evaluations,
+                "{}",
+                sc.name
+            );
         }
         assert!(slept.stats.max_constraint_violation <= 1e-12);
         assert_eq!(poses_awake.0.len(), poses_slept.0.len());

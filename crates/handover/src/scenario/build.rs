@@ -101,6 +101,7 @@ impl From<&Scenario> for Options {
             position_tolerance: s.position_tolerance,
             velocity_tolerance: s.velocity_tolerance,
             max_step: s.max_step,
+            high_order: s.high_order,
             event_tolerance: s.event_tolerance,
             end_time: sc.timeline.end,
             record_interval: Some(s.record_interval),

@@ -384,6 +384,9 @@ pub struct SimulationSpec {
     pub velocity_tolerance: f64,
     /// Largest step [s].
     pub max_step: f64,
+    /// Whether the stepper takes the Dormand–Prince 8(5,3) pair where accuracy bounds its
+    /// steps below half of `max_step` (the 5(4) pair elsewhere, and everywhere when false).
+    pub high_order: bool,
     /// Event location tolerance [s].
     pub event_tolerance: f64,
     /// Recording interval [s].
@@ -525,6 +528,7 @@ impl Default for SimulationSpec {
             position_tolerance: o.position_tolerance,
             velocity_tolerance: o.velocity_tolerance,
             max_step: o.max_step,
+            high_order: o.high_order,
             event_tolerance: o.event_tolerance,
             record_interval: 1e-3,
             settle_speed: o.settle_speed,

@@ -1,6 +1,7 @@
-//! Stage 2, integrate: one Dormand–Prince 5(4) step of the closed loop from the current state,
-//! clipped to the next time event, with step-size control; then the state advanced to the
-//! step's end (or to the located event), and the stepper restarted after the step's events.
+//! Stage 2, integrate: one Runge–Kutta step of the closed loop from the current state (Dormand–
+//! Prince 5(4), or 8(5,3) where accuracy bounds the step well below the largest step), clipped
+//! to the next time event, with step-size control; then the state advanced to the step's end (or
+//! to the located event), and the stepper restarted after the step's events.
 
 use super::coast;
 use super::event::SimError;
@@ -11,21 +12,33 @@ use super::{publish, Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, vector_field_into, vector_of, Vector, N};
 use crate::contact::{GuardInputs, GuardValues};
 use crate::dynamics::{DynamicsError, Frames};
-use crate::integrate::{dopri5_step_into, step_factor, Step};
+use crate::integrate::{dop853_dense_into, dop853_step_into, dopri5_step_into, Method, Step};
+use crate::model::FINGERS;
 
 /// Size of the first step of a segment, and the most a step may be after the vector field
 /// changed [s].
 const RESTART_STEP: f64 = 1e-4;
 
-/// Evaluations of one Dormand–Prince step (its first stage is the last one of the step before);
-/// the last of them is at the step's end.
-const STAGES: u64 = 6;
+/// The 5(4) pair hands the stepping over to the 8(5,3) pair after an accepted step whose error,
+/// not the growth bound, set the next step, to below this fraction of `max_step`: there the
+/// higher order takes steps long enough to pay for its twelve evaluations.
+const HIGH_ORDER_BELOW: f64 = 0.5;
+
+/// The first 8(5,3) step is this multiple of the 5(4) pair's proposal (about what the higher
+/// order allows at the same tolerance where accuracy bounds the step).
+const HIGH_ORDER_GAIN: f64 = 3.0;
 
 /// An accepted step.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Accepted {
-    /// The Dormand–Prince step (its dense output, error and last derivative).
+    /// The step (its dense output, error and last derivative).
     pub step: Step<N>,
+    /// The pair it was taken with.
+    pub method: Method,
+    /// Per finger, the largest tangential-to-normal force ratio |λ_i|/f_i over the step's
+    /// stages with the contact touching and pressing, and the stage's time: where the force
+    /// angle may peak inside the step (located by [`super::locate`]) [-, s].
+    pub stage_peaks: [(f64, f64); FINGERS],
     /// The size tried [s].
     pub size: f64,
     /// Whether the step was clipped to end on the next time event.
@@ -39,6 +52,8 @@ impl Accepted {
     pub fn zeroed() -> Self {
         Accepted {
             step: Step::zeroed(),
+            method: Method::DormandPrince54,
+            stage_peaks: [(0.0, 0.0); FINGERS],
             size: 0.0,
             lands: false,
             t1: 0.0,
@@ -63,6 +78,7 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
     sim.workspace.coast.reset(h);
     sim.data.stepper = Some(Stepper {
         step_size: h,
+        method: Method::DormandPrince54,
         y,
         dy,
         guards,
@@ -102,11 +118,13 @@ pub(super) fn attempt(
             lands = false;
         }
     }
-    dopri5(sim, size, &mut acc.step)?;
+    let method = stepper(sim).method;
+    acc.method = method;
+    take_step(sim, size, method, &mut acc.step, &mut acc.stage_peaks)?;
     let step = &acc.step;
     if step.error > 1.0 {
         sim.data.stats.rejected += 1;
-        let h = size * step_factor(step.error).min(0.9);
+        let h = size * method.step_factor(step.error).min(0.9);
         if h < 1e-13 {
             return Err(diverged_step(sim, step));
         }
@@ -122,10 +140,17 @@ pub(super) fn attempt(
     Ok(true)
 }
 
-/// One Dormand–Prince step of size h from the current state (y and ẏ from the stepper), written
-/// into `out`; its last stage, evaluated at the step's end, stays in the workspace
-/// ([`last_stage`]).
-fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimError> {
+/// One step of size h by `method` from the current state (y and ẏ from the stepper), written
+/// into `out`, with the stages' largest force ratios into `peaks` ([`Accepted::stage_peaks`]);
+/// its last stage, evaluated at the step's end, stays in the workspace ([`last_stage`]), and a
+/// DOP853 step's stages in the workspace's stages.
+fn take_step(
+    sim: &mut Simulation,
+    h: f64,
+    method: Method,
+    out: &mut Step<N>,
+    peaks: &mut [(f64, f64); FINGERS],
+) -> Result<(), SimError> {
     let model = &sim.model;
     let hands = &sim.data.hands;
     let base = &sim.data.state;
@@ -137,14 +162,17 @@ fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimErro
         .expect("a segment starts its stepper before its first step");
     let (y, dy) = (&st.y, &st.dy);
     let workspace = &mut sim.workspace.closed_loop;
+    let stages = &mut sim.workspace.stages;
     let coast = &sim.workspace.coast;
     let coasting = coast.any();
+    let stage_count = method.evaluations();
     let mut evaluations = 0;
+    *peaks = [(0.0, t); FINGERS];
     let mut f = |t: f64, y: &Vector, dy: &mut Vector| -> Result<(), DynamicsError> {
         evaluations += 1;
         // The inner stages need the touching fingers' contact frames only; the last (the
         // step's end, whose guards and clearances are read) computes them all.
-        let frames = if evaluations < STAGES {
+        let frames = if evaluations < stage_count {
             Frames::Touching
         } else {
             Frames::All
@@ -153,22 +181,72 @@ fn dopri5(sim: &mut Simulation, h: f64, out: &mut Step<N>) -> Result<(), SimErro
             // The coasting fingers where their own integration has them at t.
             let mut stage = *y;
             coast.fill(t, &mut stage);
+            vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)?;
+        } else {
+            vector_field_into(model, hands, base, t, y, frames, workspace, dy)?;
+        }
+        let e = &workspace.evaluation;
+        for (i, peak) in peaks.iter_mut().enumerate() {
+            let normal = e.normal_force[i];
+            if base.modes[i].touching() && normal > 0.0 {
+                let ratio = (e.tangential_force[i] / normal).abs();
+                if ratio > peak.0 {
+                    *peak = (ratio, t);
+                }
+            }
+        }
+        Ok(())
+    };
+    let tolerance = if coasting {
+        coast.main_tolerance(&sim.workspace.tolerance)
+    } else {
+        sim.workspace.tolerance
+    };
+    match method {
+        Method::DormandPrince54 => dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out)?,
+        Method::Dop853 => dop853_step_into(&mut f, t, y, dy, h, &tolerance, stages, out)?,
+    }
+    if coasting {
+        coast.fill(t + h, &mut out.y1);
+    }
+    debug_assert_eq!(
+        evaluations, stage_count,
+        "a step evaluates its method's stages"
+    );
+    sim.data.stats.evaluations += evaluations;
+    Ok(())
+}
+
+/// Completes the dense output of the accepted step `acc` when it is a DOP853 step's (three
+/// more evaluations, from the step's start; the step's last stage stays in the workspace):
+/// before anything reads it (the event location, the recorded instants, the settle time, the
+/// drop), while the discrete state is still the step's.
+pub(super) fn complete_dense(sim: &mut Simulation, acc: &mut Accepted) -> Result<(), SimError> {
+    if acc.method != Method::Dop853 {
+        return Ok(());
+    }
+    let model = &sim.model;
+    let hands = &sim.data.hands;
+    let base = &sim.data.state;
+    let w = &mut sim.workspace;
+    // The same directions and cached terms as the step's stages.
+    w.dense_stage.clone_from(&w.closed_loop);
+    let (coast, workspace) = (&w.coast, &mut w.dense_stage);
+    let coasting = coast.any();
+    let mut evaluations = 0;
+    let mut f = |t: f64, y: &Vector, dy: &mut Vector| -> Result<(), DynamicsError> {
+        evaluations += 1;
+        let frames = Frames::Touching;
+        if coasting {
+            let mut stage = *y;
+            coast.fill(t, &mut stage);
             vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)
         } else {
             vector_field_into(model, hands, base, t, y, frames, workspace, dy)
         }
     };
-    if coasting {
-        let tolerance = coast.main_tolerance(&sim.workspace.tolerance);
-        dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out)?;
-        coast.fill(t + h, &mut out.y1);
-    } else {
-        dopri5_step_into(&mut f, t, y, dy, h, &sim.workspace.tolerance, out)?;
-    }
-    debug_assert_eq!(
-        evaluations, STAGES,
-        "a Dormand–Prince step evaluates six stages"
-    );
+    // (The coasting fingers' values are read from their own steps' dense output: Coast::dense.)
+    dop853_dense_into(&mut f, &mut w.stages, &mut acc.step)?;
     sim.data.stats.evaluations += evaluations;
     Ok(())
 }
@@ -191,7 +269,8 @@ pub(super) fn advance(
     let y1 = match end.event_time {
         Some(te) => {
             let mut short = Step::zeroed();
-            dopri5(sim, te - t, &mut short)?;
+            let mut peaks = [(0.0, 0.0); FINGERS];
+            take_step(sim, te - t, acc.method, &mut short, &mut peaks)?;
             publish::samples(sim, Some(&acc.step), te, obs)?;
             short.y1
         }
@@ -219,11 +298,34 @@ pub(super) fn restart(
         let st = stepper(sim);
         (st.step_size, st.next_record)
     };
-    // The vector field changed: restart the stepper small.
-    let step_size = if changed {
-        step_size.min(RESTART_STEP)
+    // The vector field changed: restart the stepper small, by the 5(4) pair.
+    let max_step = sim.options.max_step;
+    let (step_size, method) = if changed {
+        (step_size.min(RESTART_STEP), Method::DormandPrince54)
     } else {
-        acc.size * step_factor(acc.step.error)
+        let factor = acc.method.step_factor(acc.step.error);
+        let next = acc.size * factor;
+        match acc.method {
+            // The 8(5,3) pair reaches the largest step: the 5(4) pair takes over from half of it.
+            Method::Dop853 if next >= max_step => {
+                (HIGH_ORDER_BELOW * max_step, Method::DormandPrince54)
+            }
+            // A step cut short to land on a time event (they may come at a controller's rate):
+            // the 5(4) pair takes over, at about the size its lower order allows.
+            Method::Dop853 if acc.lands => (next / HIGH_ORDER_GAIN, Method::DormandPrince54),
+            Method::Dop853 => (next, Method::Dop853),
+            // The error, not the growth bound (5) or a time event, set the next step, and well
+            // below the largest.
+            Method::DormandPrince54
+                if sim.options.high_order
+                    && !acc.lands
+                    && factor < 5.0
+                    && next < HIGH_ORDER_BELOW * max_step =>
+            {
+                (HIGH_ORDER_GAIN * next, Method::Dop853)
+            }
+            Method::DormandPrince54 => (next, Method::DormandPrince54),
+        }
     };
     let coasted = stepper(sim).coasting;
     let y = vector_of(&sim.data.state, &sim.data.quadrature);
@@ -256,6 +358,7 @@ pub(super) fn restart(
     guards.accept_resolved();
     sim.data.stepper = Some(Stepper {
         step_size,
+        method,
         y,
         dy,
         guards,

@@ -2,11 +2,12 @@
 //! instant at which one did, by bisection on the dense output (to the event tolerance).
 
 use super::event::SimError;
-use super::integrate::{guards_at, last_stage, stepper, Accepted};
+use super::integrate::{complete_dense, guards_at, last_stage, stepper, Accepted};
 use super::Simulation;
 use crate::closed_loop::{state_at, ClosedLoop, N};
 use crate::contact::GuardValues;
 use crate::integrate::Step;
+use crate::model::FINGERS;
 use crate::state::State;
 
 /// Where the step ends and why.
@@ -27,17 +28,27 @@ pub(super) struct StepEnd {
     pub guards: GuardValues,
 }
 
-/// The guards at the step's end and the first event inside the step.
-pub(super) fn first_event(sim: &mut Simulation, acc: &Accepted) -> Result<StepEnd, SimError> {
+/// The guards at the step's end and the first event inside the step; the step's dense output
+/// completed first when anything may read it ([`dense_read`]).
+pub(super) fn first_event(sim: &mut Simulation, acc: &mut Accepted) -> Result<StepEnd, SimError> {
     let end_state = acc.end_state(sim);
     let g1 = guards_at(sim, &end_state, last_stage(sim));
     let g0 = stepper(sim).guards;
     let crossing = g0.crossed_by(&g1);
+    let peaks = interior_peaks(sim, acc);
+    if peaks.iter().any(|&p| p) || dense_read(sim, acc, crossing, &end_state) {
+        complete_dense(sim, acc)?;
+    }
     let mut event_time = None;
     if crossing {
         let te = bisect(sim, &acc.step, &g0, acc.t1)?;
         if te < acc.t1 {
             event_time = Some(te);
+        }
+    }
+    for (i, &peak) in peaks.iter().enumerate() {
+        if peak && acc.stage_peaks[i].1 < event_time.unwrap_or(acc.t1) {
+            locate_peak(sim, acc, i, event_time.unwrap_or(acc.t1))?;
         }
     }
     Ok(StepEnd {
@@ -48,6 +59,147 @@ pub(super) fn first_event(sim: &mut Simulation, acc: &Accepted) -> Result<StepEn
         end_state,
         guards: g1,
     })
+}
+
+/// Per finger, whether a stage inside the step (not at its end) had a larger force ratio than the
+/// run's largest so far and than the step's end: the force angle peaked inside the step, and the
+/// peak is located.
+fn interior_peaks(sim: &Simulation, acc: &Accepted) -> [bool; FINGERS] {
+    let end = &last_stage(sim).evaluation;
+    let largest = &sim.data.stats.max_force_angle;
+    std::array::from_fn(|i| {
+        let at_end = if end.normal_force[i] > 0.0 {
+            (end.tangential_force[i] / end.normal_force[i]).abs()
+        } else {
+            0.0
+        };
+        let (ratio, at) = acc.stage_peaks[i];
+        at < acc.t1 && ratio > at_end && largest[i].is_none_or(|a| ratio > a.tan())
+    })
+}
+
+/// The largest force angle of finger `i` within the accepted step up to `until`, located on its
+/// dense output by Brent's method (golden sections and parabolic steps) from the best stage, to
+/// 1e-5 of the interval (the angle, quadratic about its peak, is then within round-off of it);
+/// kept in the run's largest force angles. (Of a pressing contact: f_i > 0.)
+fn locate_peak(sim: &mut Simulation, acc: &Accepted, i: usize, until: f64) -> Result<(), SimError> {
+    let step = &acc.step;
+    // The negative ratio |λ_i|/f_i at t, minimised.
+    let mut cost = |t: f64| -> Result<f64, SimError> {
+        let y = sim.workspace.coast.dense(step, t);
+        let s = state_at(&sim.data.state, t, &y);
+        let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
+        sim.data.stats.evaluations += 1;
+        let e = &closed.evaluation;
+        Ok(if e.normal_force[i] > 0.0 {
+            -(e.tangential_force[i] / e.normal_force[i]).abs()
+        } else {
+            f64::INFINITY
+        })
+    };
+    let tolerance = 1e-5 * (until - step.t0);
+    let (_, least) = brent_minimum(&mut cost, step.t0, until, acc.stage_peaks[i].1, tolerance)?;
+    let largest = -least;
+    if largest.is_finite() {
+        let angle = largest.atan();
+        let m = &mut sim.data.stats.max_force_angle[i];
+        *m = Some(m.map_or(angle, |m| m.max(angle)));
+    }
+    Ok(())
+}
+
+/// The minimum of `f` on [a, b] from the first guess `x` by Brent's method (Brent 1973, ch. 5:
+/// golden-section steps, parabolic ones where they are safe), to the absolute tolerance
+/// `tolerance` in the argument: (argument, value).
+fn brent_minimum<E>(
+    f: &mut impl FnMut(f64) -> Result<f64, E>,
+    mut a: f64,
+    mut b: f64,
+    x: f64,
+    tolerance: f64,
+) -> Result<(f64, f64), E> {
+    const GOLDEN: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
+    let mut x = x.clamp(a, b);
+    let mut fx = f(x)?;
+    let (mut w, mut v, mut fw, mut fv) = (x, x, fx, fx);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    for _ in 0..100 {
+        let middle = 0.5 * (a + b);
+        let tol1 = tolerance.max(4.0 * f64::EPSILON * x.abs());
+        let tol2 = 2.0 * tol1;
+        if (x - middle).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol1 {
+            // A parabola through x, w and v.
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = tol1.copysign(middle - x);
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x >= middle { a - x } else { b - x };
+            d = GOLDEN * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else {
+            x + tol1.copysign(d)
+        };
+        let fu = f(u)?;
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+    }
+    Ok((x, fx))
+}
+
+/// Whether the accepted step's dense output may be read: a guard fired in it (the event is
+/// located on it), a recorded instant falls in it, the settle time may be located in it
+/// (something moved at its start and everything is about at rest at its end, or it lands on a
+/// time event, whose changes come after it), the drop (no contact holds the object), or the
+/// step pauses a prefix (it is finished later).
+fn dense_read(sim: &Simulation, acc: &Accepted, crossing: bool, end_state: &State) -> bool {
+    let d = &sim.data;
+    let recorded = sim.options.record_interval.is_some()
+        && stepper(sim)
+            .next_record
+            .is_some_and(|tk| tk <= acc.t1 + 1e-12);
+    // (The settle test reads the state after the projection, within round-off of the end's.)
+    let settling = d.last_motion == Some(acc.step.t0)
+        && (acc.lands || end_state.max_speed() < 1.001 * sim.options.settle_speed);
+    let free = !end_state.modes.iter().any(|m| m.touching());
+    crossing || recorded || settling || free || acc.lands || sim.pause_at == Some(acc.t1)
 }
 
 /// The earliest instant in the step at which a guard that was non-negative at its start is
@@ -96,4 +248,29 @@ pub(super) fn bracket<E>(
         }
     }
     Ok((lo, hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::brent_minimum;
+
+    /// A smooth function with its minimum inside the interval, away from the first guess: found
+    /// to the tolerance, in far fewer evaluations than golden sections alone would take.
+    #[test]
+    fn brent_finds_a_smooth_minimum_to_its_tolerance() {
+        let minimum = 0.731_f64;
+        let mut evaluations = 0;
+        let mut f = |t: f64| -> Result<f64, ()> {
+            evaluations += 1;
+            Ok(1.0 - (3.0 * (t - minimum)).cos() + 0.2 * (t - minimum).powi(3))
+        };
+        let (t, value) = brent_minimum(&mut f, 0.0, 1.5, 0.2, 1e-9).unwrap();
+        assert!((t - minimum).abs() < 1e-8, "{t}");
+        assert!(value.abs() < 1e-15, "{value}");
+        // Golden sections alone: log(1.5 / 1e-9) / log(1.618) ≈ 44 evaluations.
+        assert!(evaluations < 25, "{evaluations} evaluations");
+        // At an end of the interval when the function falls towards it.
+        let (t, _) = brent_minimum(&mut |t: f64| Ok::<_, ()>(-t), 0.0, 1.0, 0.5, 1e-9).unwrap();
+        assert!(t > 1.0 - 1e-8, "{t}");
+    }
 }

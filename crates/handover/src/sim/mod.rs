@@ -70,6 +70,11 @@ struct Workspace {
     tolerance: Tolerance<N>,
     /// The coasting fingers' own steps over the current main step.
     coast: coast::Coast,
+    /// The stage derivatives of the last DOP853 step, for its dense output.
+    stages: crate::integrate::Dop853Stages<N>,
+    /// The closed-loop evaluation of a DOP853 step's dense-output stages (a copy of the stages'
+    /// own, so that the step's last stage stays in `closed_loop`).
+    dense_stage: ClosedLoop,
 }
 
 /// A simulation: the static model and options, the run's state, and a workspace.
@@ -111,6 +116,8 @@ impl Simulation {
                 record: ClosedLoop::zeroed(),
                 tolerance: options.tolerance(),
                 coast: coast::Coast::none(),
+                stages: crate::integrate::Dop853Stages::zeroed(),
+                dense_stage: ClosedLoop::zeroed(),
             },
             options,
             data,
@@ -170,7 +177,7 @@ impl Simulation {
         if !integrate::attempt(self, bound, &mut step)? {
             return Ok(None); // rejected: retried with a smaller size
         }
-        let end = locate::first_event(self, &step)?;
+        let end = locate::first_event(self, &mut step)?;
         integrate::advance(self, &step, &end, obs)?;
         let projection = project::onto_constraints(self, &end)?;
         if end.at_time_event && self.pause_at == Some(end.time) {

@@ -15,6 +15,10 @@ pub struct Options {
     pub velocity_tolerance: f64,
     /// Largest step [s].
     pub max_step: f64,
+    /// Whether the stepper takes its steps by the Dormand–Prince 8(5,3) pair where accuracy
+    /// bounds them below half of `max_step` (elsewhere, and always when false, by the 5(4)
+    /// pair); see [`super::integrate`].
+    pub high_order: bool,
     /// Width of the bracket within which events are located [s].
     pub event_tolerance: f64,
     /// End of the simulation [s].
@@ -82,6 +86,7 @@ impl Default for Options {
             position_tolerance: 1e-10,
             velocity_tolerance: 1e-8,
             max_step: 0.016,
+            high_order: true,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),

@@ -31,6 +31,8 @@ pub struct ReceiverSetup {
 pub struct Stepper {
     /// The next step size to try [s].
     pub step_size: f64,
+    /// The pair the next step is taken with.
+    pub method: crate::integrate::Method,
     /// y = [x, ẋ, quadratures] at the current state.
     pub y: Vector,
     /// ẏ there.

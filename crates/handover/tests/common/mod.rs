@@ -146,6 +146,35 @@ pub fn one_hand() -> handover::sim::Simulation {
     sim
 }
 
+/// The embedded preset `name`.
+pub fn preset(name: &str) -> Scenario {
+    toml::from_str(
+        handover::scenario::presets::find(name)
+            .expect("a preset")
+            .text,
+    )
+    .expect("the preset parses")
+}
+
+/// Asserts that two runs of `name` have the same events but their sleep events, in the same
+/// order, at times within 1e-8 s (impacts: the same finger; their impulses are compared by the
+/// callers, to their own tolerance).
+pub fn same_physical_events(name: &str, a: &handover::sim::Report, b: &handover::sim::Report) {
+    use handover::sim::EventKind;
+    let (ea, eb) = (physical_events(a), physical_events(b));
+    assert_eq!(ea.len(), eb.len(), "{name}: the events {ea:?} and {eb:?}");
+    for ((ta, ka), (tb, kb)) in ea.iter().zip(&eb) {
+        let same = match (ka, kb) {
+            (EventKind::Impact { finger: fa, .. }, EventKind::Impact { finger: fb, .. }) => {
+                fa == fb
+            }
+            _ => ka == kb,
+        };
+        assert!(same, "{name}: {ka:?} and {kb:?}");
+        assert!((ta - tb).abs() <= 1e-8, "{name}: {ka:?} at {ta} and {tb}");
+    }
+}
+
 /// The times of every event of a run that is not a sleep event, with its kind.
 pub fn physical_events(r: &handover::sim::Report) -> Vec<(f64, handover::sim::EventKind)> {
     r.events

@@ -115,3 +115,48 @@ impl Recorder {
             .collect()
     }
 }
+
+/// One traced instant: t [s], the object pose [m, m, rad], every joint angle [rad], and the
+/// actuators' work, friction loss and damping loss [J].
+pub type Instant = (f64, [f64; 3], [f64; 12], [f64; 3]);
+
+/// Keeps, at every recorded instant, the object pose, every joint angle and the quadratures, and
+/// each finger's largest force angle atan(|λ_i|/f_i) over the instants at which its contact
+/// touches and presses [rad].
+#[derive(Debug, Default)]
+pub struct Trace {
+    pub instants: Vec<Instant>,
+    pub largest_angle: [f64; FINGERS],
+}
+
+impl Observer for Trace {
+    fn sample(&mut self, s: &Sample) {
+        let p = s.state.object_position();
+        let q = std::array::from_fn(|k| s.state.position[k]);
+        self.instants.push((
+            s.state.time,
+            [p.x, p.y, s.state.object_angle()],
+            q,
+            [s.actuator_work, s.friction_loss, s.damping_loss],
+        ));
+        for i in 0..FINGERS {
+            let f = s.evaluation.normal_force[i];
+            if s.state.modes[i].touching() && f > 0.0 {
+                let angle = (s.evaluation.tangential_force[i] / f).abs().atan();
+                self.largest_angle[i] = self.largest_angle[i].max(angle);
+            }
+        }
+    }
+}
+
+/// Runs `sc` built with its options changed by `set`, traced.
+pub fn traced(
+    sc: &handover::scenario::Scenario,
+    set: impl FnOnce(&mut handover::sim::Options),
+) -> (handover::sim::Report, Trace) {
+    let mut sim = sc.build().expect("the scenario builds");
+    set(&mut sim.options);
+    let mut trace = Trace::default();
+    let report = sim.run(&mut trace);
+    (report, trace)
+}
