@@ -529,11 +529,12 @@ pub fn dop853_step_into<const N: usize, E>(
         sum5 += (e5[i] / sc).powi(2);
         sum3 += (e3[i] / sc).powi(2);
     }
+    // (A NaN in the stages makes the error NaN, and so infinite below: the step is rejected.)
     let denominator = sum5 + 0.01 * sum3;
-    let error = if denominator > 0.0 {
-        h.abs() * sum5 / (denominator * N as f64).sqrt()
-    } else {
+    let error = if denominator == 0.0 {
         0.0
+    } else {
+        h.abs() * sum5 / (denominator * N as f64).sqrt()
     };
     let delta = y1 - y0;
     let d = &mut step.dense;
@@ -674,5 +675,36 @@ mod tests {
             "dense order: {dense_errs:?}"
         );
         assert!(estimates[0] > estimates[1] * 100.0, "{estimates:?}");
+    }
+
+    /// A stage that is not finite makes either pair's error infinite: the step is rejected, never
+    /// accepted with a NaN state.
+    #[test]
+    fn a_non_finite_stage_rejects_the_step() {
+        // The third evaluation of the step is NaN.
+        let field = || {
+            let mut calls = 0;
+            move |_t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| -> Result<(), ()> {
+                calls += 1;
+                *dy = if calls == 3 {
+                    Vector2::new(f64::NAN, 0.0)
+                } else {
+                    Vector2::new(y[1], -y[0])
+                };
+                Ok(())
+            }
+        };
+        let tol = Tolerance {
+            relative: 1e-6,
+            absolute: Vector2::repeat(1e-6),
+        };
+        let (y0, dy0) = (Vector2::new(1.0, 0.0), Vector2::new(0.0, -1.0));
+        let mut stages = Dop853Stages::zeroed();
+        let mut s = Step::zeroed();
+        dop853_step_into(&mut field(), 0.0, &y0, &dy0, 0.1, &tol, &mut stages, &mut s).unwrap();
+        assert_eq!(s.error, f64::INFINITY);
+        let mut s = Step::zeroed();
+        dopri5_step_into(&mut field(), 0.0, &y0, &dy0, 0.1, &tol, &mut s).unwrap();
+        assert_eq!(s.error, f64::INFINITY);
     }
 }

@@ -105,3 +105,22 @@ fn the_largest_force_angle_is_located_between_the_steps_ends() {
         assert!((a - b).abs() <= 1e-12, "finger {i}: {a} and {b}");
     }
 }
+
+/// A sampled hand's control instants end the steps every period: the 8(5,3) pair would land on
+/// each of them, so the 5(4) pair keeps the stepping, and the run is the 5(4) pair's to the bit.
+#[test]
+fn a_sampled_hand_keeps_the_five_four_pair() {
+    let mut sc = Scenario::default();
+    sc.controller.period = Some(1e-3);
+    sc.timeline.end = 2.0;
+    let runs = [false, true].map(|high_order| {
+        let mut sim = sc.build().expect("the scenario builds");
+        sim.options.record_interval = None;
+        sim.options.high_order = high_order;
+        let report = sim.run(&mut NoObserver);
+        (report, sim.data.state)
+    });
+    assert_eq!(runs[0].0.termination, Termination::EndTime);
+    assert_eq!(runs[0].0.stats, runs[1].0.stats);
+    assert_eq!(runs[0].1, runs[1].1);
+}

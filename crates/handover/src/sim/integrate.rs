@@ -306,21 +306,22 @@ pub(super) fn restart(
         let factor = acc.method.step_factor(acc.step.error);
         let next = acc.size * factor;
         match acc.method {
-            // The 8(5,3) pair reaches the largest step: the 5(4) pair takes over from half of it.
-            Method::Dop853 if next >= max_step => {
-                (HIGH_ORDER_BELOW * max_step, Method::DormandPrince54)
+            // The 8(5,3) pair reaches the largest step, or its step was cut short to land on a
+            // time event: the 5(4) pair takes over, at about the size its lower order allows.
+            Method::Dop853 if next >= max_step || acc.lands => {
+                (next / HIGH_ORDER_GAIN, Method::DormandPrince54)
             }
-            // A step cut short to land on a time event (they may come at a controller's rate):
-            // the 5(4) pair takes over, at about the size its lower order allows.
-            Method::Dop853 if acc.lands => (next / HIGH_ORDER_GAIN, Method::DormandPrince54),
             Method::Dop853 => (next, Method::Dop853),
-            // The error, not the growth bound (5) or a time event, set the next step, and well
-            // below the largest.
+            // The error, not the growth bound (5) or a time event, set the next step, well below
+            // the largest, and no time event comes within the 8(5,3) step (a sampled hand's
+            // control instants keep the 5(4) pair).
             Method::DormandPrince54
                 if sim.options.high_order
                     && !acc.lands
                     && factor < 5.0
-                    && next < HIGH_ORDER_BELOW * max_step =>
+                    && next < HIGH_ORDER_BELOW * max_step
+                    && super::time_events::next(sim) - sim.data.state.time
+                        >= HIGH_ORDER_GAIN * next =>
             {
                 (HIGH_ORDER_GAIN * next, Method::Dop853)
             }

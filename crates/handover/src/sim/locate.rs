@@ -195,9 +195,14 @@ fn dense_read(sim: &Simulation, acc: &Accepted, crossing: bool, end_state: &Stat
         && stepper(sim)
             .next_record
             .is_some_and(|tk| tk <= acc.t1 + 1e-12);
-    // (The settle test reads the state after the projection, within round-off of the end's.)
+    // (The settle test reads the state after the projection, within round-off of the end's,
+    // and after the sleep test, which stills fingers slower than its rate: below that rate the
+    // settle speed is always taken as reachable.)
+    let settle = sim.options.settle_speed;
     let settling = d.last_motion == Some(acc.step.t0)
-        && (acc.lands || end_state.max_speed() < 1.001 * sim.options.settle_speed);
+        && (acc.lands
+            || settle <= super::sleep::SLEEP_RATE
+            || end_state.max_speed() < 1.001 * settle + 1e-9);
     let free = !end_state.modes.iter().any(|m| m.touching());
     crossing || recorded || settling || free || acc.lands || sim.pause_at == Some(acc.t1)
 }
