@@ -61,6 +61,15 @@ pub struct Tolerance<const N: usize> {
     pub absolute: SVector<f64, N>,
 }
 
+impl<const N: usize> Tolerance<N> {
+    /// The scale of component k's error over a step from y0 to y1:
+    /// atol_k + rtol·max(|y0_k|, |y1_k|).
+    #[inline(always)]
+    pub fn scale(&self, k: usize, y0: &SVector<f64, N>, y1: &SVector<f64, N>) -> f64 {
+        self.absolute[k] + self.relative * y0[k].abs().max(y1[k].abs())
+    }
+}
+
 /// The Runge–Kutta pair a step is taken with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
@@ -214,7 +223,7 @@ pub fn dopri5_step_into<const N: usize, E>(
     let err = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
     let mut sum = 0.0;
     for k in 0..N {
-        let sc = tol.absolute[k] + tol.relative * y0[k].abs().max(y1[k].abs());
+        let sc = tol.scale(k, y0, y1);
         let e = err[k] / sc;
         sum += e * e;
     }
@@ -525,7 +534,7 @@ pub fn dop853_step_into<const N: usize, E>(
     }
     let (mut sum5, mut sum3) = (0.0, 0.0);
     for i in 0..N {
-        let sc = tol.absolute[i] + tol.relative * y0[i].abs().max(y1[i].abs());
+        let sc = tol.scale(i, y0, y1);
         sum5 += (e5[i] / sc).powi(2);
         sum3 += (e3[i] / sc).powi(2);
     }

@@ -68,6 +68,14 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
+    /// |λ_i| / f_i of contact i while it presses (f_i > 0): the tangent of its force angle, the
+    /// share of the friction cone it uses times μ [-]; None otherwise.
+    #[inline]
+    pub fn force_ratio(&self, i: usize) -> Option<f64> {
+        let normal = self.normal_force[i];
+        (normal > 0.0).then(|| (self.tangential_force[i] / normal).abs())
+    }
+
     /// An evaluation with every field zero, to be written by [`evaluate_into`].
     pub fn zeroed() -> Self {
         Evaluation {

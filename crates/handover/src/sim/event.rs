@@ -337,6 +337,14 @@ pub struct Stats {
     pub samples: u64,
 }
 
+impl Stats {
+    /// Keeps `angle` as finger i's largest force angle when it is larger [rad].
+    pub(crate) fn keep_force_angle(&mut self, i: usize, angle: f64) {
+        let m = &mut self.max_force_angle[i];
+        *m = Some(m.map_or(angle, |m| m.max(angle)));
+    }
+}
+
 /// What a run produced besides the observers' records.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {

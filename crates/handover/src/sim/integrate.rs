@@ -177,19 +177,10 @@ fn take_step(
         } else {
             Frames::All
         };
-        if coasting {
-            // The coasting fingers where their own integration has them at t.
-            let mut stage = *y;
-            coast.fill(t, &mut stage);
-            vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)?;
-        } else {
-            vector_field_into(model, hands, base, t, y, frames, workspace, dy)?;
-        }
+        stage_field(model, hands, base, coast, t, y, frames, workspace, dy)?;
         let e = &workspace.evaluation;
         for (i, peak) in peaks.iter_mut().enumerate() {
-            let normal = e.normal_force[i];
-            if base.modes[i].touching() && normal > 0.0 {
-                let ratio = (e.tangential_force[i] / normal).abs();
+            if let Some(ratio) = e.force_ratio(i).filter(|_| base.modes[i].touching()) {
                 if ratio > peak.0 {
                     *peak = (ratio, t);
                 }
@@ -217,6 +208,30 @@ fn take_step(
     Ok(())
 }
 
+/// The closed loop's vector field at a stage (t, y) of a main step, into `dy`: with the coasting
+/// fingers where their own integration has them at t.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn stage_field(
+    model: &crate::model::Model,
+    hands: &[crate::control::GraspController; 2],
+    base: &crate::state::State,
+    coast: &coast::Coast,
+    t: f64,
+    y: &Vector,
+    frames: Frames,
+    workspace: &mut crate::closed_loop::ClosedLoop,
+    dy: &mut Vector,
+) -> Result<(), DynamicsError> {
+    if coast.any() {
+        let mut stage = *y;
+        coast.fill(t, &mut stage);
+        vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)
+    } else {
+        vector_field_into(model, hands, base, t, y, frames, workspace, dy)
+    }
+}
+
 /// Completes the dense output of the accepted step `acc` when it is a DOP853 step's (three
 /// more evaluations, from the step's start; the step's last stage stays in the workspace):
 /// before anything reads it (the event location, the recorded instants, the settle time, the
@@ -232,18 +247,20 @@ pub(super) fn complete_dense(sim: &mut Simulation, acc: &mut Accepted) -> Result
     // The same directions and cached terms as the step's stages.
     w.dense_stage.clone_from(&w.closed_loop);
     let (coast, workspace) = (&w.coast, &mut w.dense_stage);
-    let coasting = coast.any();
     let mut evaluations = 0;
     let mut f = |t: f64, y: &Vector, dy: &mut Vector| -> Result<(), DynamicsError> {
         evaluations += 1;
-        let frames = Frames::Touching;
-        if coasting {
-            let mut stage = *y;
-            coast.fill(t, &mut stage);
-            vector_field_into(model, hands, base, t, &stage, frames, workspace, dy)
-        } else {
-            vector_field_into(model, hands, base, t, y, frames, workspace, dy)
-        }
+        stage_field(
+            model,
+            hands,
+            base,
+            coast,
+            t,
+            y,
+            Frames::Touching,
+            workspace,
+            dy,
+        )
     };
     // (The coasting fingers' values are read from their own steps' dense output: Coast::dense.)
     dop853_dense_into(&mut f, &mut w.stages, &mut acc.step)?;

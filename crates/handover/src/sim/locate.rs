@@ -68,11 +68,7 @@ fn interior_peaks(sim: &Simulation, acc: &Accepted) -> [bool; FINGERS] {
     let end = &last_stage(sim).evaluation;
     let largest = &sim.data.stats.max_force_angle;
     std::array::from_fn(|i| {
-        let at_end = if end.normal_force[i] > 0.0 {
-            (end.tangential_force[i] / end.normal_force[i]).abs()
-        } else {
-            0.0
-        };
+        let at_end = end.force_ratio(i).unwrap_or(0.0);
         let (ratio, at) = acc.stage_peaks[i];
         at < acc.t1 && ratio > at_end && largest[i].is_none_or(|a| ratio > a.tan())
     })
@@ -90,20 +86,16 @@ fn locate_peak(sim: &mut Simulation, acc: &Accepted, i: usize, until: f64) -> Re
         let s = state_at(&sim.data.state, t, &y);
         let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
         sim.data.stats.evaluations += 1;
-        let e = &closed.evaluation;
-        Ok(if e.normal_force[i] > 0.0 {
-            -(e.tangential_force[i] / e.normal_force[i]).abs()
-        } else {
-            f64::INFINITY
-        })
+        Ok(closed
+            .evaluation
+            .force_ratio(i)
+            .map_or(f64::INFINITY, |r| -r))
     };
     let tolerance = 1e-5 * (until - step.t0);
     let (_, least) = brent_minimum(&mut cost, step.t0, until, acc.stage_peaks[i].1, tolerance)?;
     let largest = -least;
     if largest.is_finite() {
-        let angle = largest.atan();
-        let m = &mut sim.data.stats.max_force_angle[i];
-        *m = Some(m.map_or(angle, |m| m.max(angle)));
+        sim.data.stats.keep_force_angle(i, largest.atan());
     }
     Ok(())
 }

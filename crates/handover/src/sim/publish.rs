@@ -174,11 +174,8 @@ fn keep_books(sim: &mut Simulation, end: &StepEnd) {
         }
     }
     for i in 0..FINGERS {
-        let f = e.normal_force[i];
-        if s.modes[i].touching() && f > 0.0 {
-            let angle = (e.tangential_force[i] / f).atan().abs();
-            let m = &mut d.stats.max_force_angle[i];
-            *m = Some(m.map_or(angle, |m| m.max(angle)));
+        if let Some(ratio) = e.force_ratio(i).filter(|_| s.modes[i].touching()) {
+            d.stats.keep_force_angle(i, ratio.atan());
         }
     }
 }
