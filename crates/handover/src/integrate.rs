@@ -200,27 +200,41 @@ pub fn dopri5_step_into<const N: usize, E>(
     let mut k4 = SVector::zeros();
     let mut k5 = SVector::zeros();
     let mut k6 = SVector::zeros();
-    f(t0 + C2 * h, &(y0 + k1 * (h * A21)), &mut k2)?;
-    f(t0 + C3 * h, &(y0 + (k1 * A31 + k2 * A32) * h), &mut k3)?;
-    f(
-        t0 + C4 * h,
-        &(y0 + (k1 * A41 + k2 * A42 + k3 * A43) * h),
-        &mut k4,
-    )?;
-    f(
-        t0 + C5 * h,
-        &(y0 + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
-        &mut k5,
-    )?;
-    f(
-        t0 + h,
-        &(y0 + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-        &mut k6,
-    )?;
-    step.y1 = y0 + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+    // Each stage's point written component by component into one buffer (the sums in the
+    // order of the formulas: the same bits as the vector expressions, without their
+    // temporaries).
+    let mut y = SVector::<f64, N>::zeros();
+    let hk = h * A21;
+    for j in 0..N {
+        y[j] = y0[j] + k1[j] * hk;
+    }
+    f(t0 + C2 * h, &y, &mut k2)?;
+    for j in 0..N {
+        y[j] = y0[j] + (k1[j] * A31 + k2[j] * A32) * h;
+    }
+    f(t0 + C3 * h, &y, &mut k3)?;
+    for j in 0..N {
+        y[j] = y0[j] + (k1[j] * A41 + k2[j] * A42 + k3[j] * A43) * h;
+    }
+    f(t0 + C4 * h, &y, &mut k4)?;
+    for j in 0..N {
+        y[j] = y0[j] + (k1[j] * A51 + k2[j] * A52 + k3[j] * A53 + k4[j] * A54) * h;
+    }
+    f(t0 + C5 * h, &y, &mut k5)?;
+    for j in 0..N {
+        y[j] = y0[j] + (k1[j] * A61 + k2[j] * A62 + k3[j] * A63 + k4[j] * A64 + k5[j] * A65) * h;
+    }
+    f(t0 + h, &y, &mut k6)?;
+    for j in 0..N {
+        step.y1[j] =
+            y0[j] + (k1[j] * A71 + k3[j] * A73 + k4[j] * A74 + k5[j] * A75 + k6[j] * A76) * h;
+    }
     f(t0 + h, &step.y1, &mut step.dy1)?;
     let (y1, k7) = (&step.y1, &step.dy1);
-    let err = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+    let mut err = SVector::<f64, N>::zeros();
+    for j in 0..N {
+        err[j] = (k1[j] * E1 + k3[j] * E3 + k4[j] * E4 + k5[j] * E5 + k6[j] * E6 + k7[j] * E7) * h;
+    }
     let mut sum = 0.0;
     for k in 0..N {
         let sc = tol.scale(k, y0, y1);
@@ -228,11 +242,16 @@ pub fn dopri5_step_into<const N: usize, E>(
         sum += e * e;
     }
     let error = (sum / N as f64).sqrt();
-    let r2 = y1 - y0;
-    let r3 = k1 * h - r2;
-    let r4 = r2 - k7 * h - r3;
-    let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
-    step.dense[..5].copy_from_slice(&[*y0, r2, r3, r4, r5]);
+    let d = &mut step.dense;
+    d[0] = *y0;
+    for j in 0..N {
+        let r2 = y1[j] - y0[j];
+        let r3 = k1[j] * h - r2;
+        d[1][j] = r2;
+        d[2][j] = r3;
+        d[3][j] = r2 - k7[j] * h - r3;
+        d[4][j] = (k1[j] * D1 + k3[j] * D3 + k4[j] * D4 + k5[j] * D5 + k6[j] * D6 + k7[j] * D7) * h;
+    }
     step.dense_output = Dense::Fourth;
     step.t0 = t0;
     step.h = h;

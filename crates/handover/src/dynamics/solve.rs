@@ -464,12 +464,13 @@ fn solve_blocks(
         let i = active.slot[r] / 2;
         let two = r + 1 < active.n && active.slot[r + 1] / 2 == i;
         let a0 = active.row(contacts, r);
-        let c0 = active.column(contacts, r);
-        let f0 = minv[i] * c0.finger;
-        finger_cols[r] = f0;
         if two {
+            // A rolling contact: both force columns are their rows.
+            debug_assert!(active.kappa[r].is_none() && active.kappa[r + 1].is_none());
             let a1 = active.row(contacts, r + 1);
-            let c1 = active.column(contacts, r + 1);
+            let (c0, c1) = (a0, a1);
+            let f0 = minv[i] * c0.finger;
+            finger_cols[r] = f0;
             let f1 = minv[i] * c1.finger;
             finger_cols[r + 1] = f1;
             let (d00, d01) = (a0.finger.dot(&f0), a0.finger.dot(&f1));
@@ -489,6 +490,9 @@ fn solve_blocks(
             g -= c0.object * solved_rhs[r] + c1.object * solved_rhs[r + 1];
             r += 2;
         } else {
+            let c0 = active.column(contacts, r);
+            let f0 = minv[i] * c0.finger;
+            finger_cols[r] = f0;
             let d = a0.finger.dot(&f0);
             let norm = a0.finger.dot(&(minv[i] * a0.finger));
             if d.is_nan() || d.abs() <= BLOCK_CONDITION * norm {

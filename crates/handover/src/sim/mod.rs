@@ -75,6 +75,8 @@ struct Workspace {
     /// The closed-loop evaluation of a DOP853 step's dense-output stages (a copy of the stages'
     /// own, so that the step's last stage stays in `closed_loop`).
     dense_stage: ClosedLoop,
+    /// The buffer each step is written into (taken for the step and put back).
+    accepted: Option<Box<integrate::Accepted>>,
 }
 
 /// A simulation: the static model and options, the run's state, and a workspace.
@@ -118,6 +120,7 @@ impl Simulation {
                 coast: coast::Coast::none(),
                 stages: crate::integrate::Dop853Stages::zeroed(),
                 dense_stage: ClosedLoop::zeroed(),
+                accepted: Some(Box::new(integrate::Accepted::zeroed())),
             },
             options,
             data,
@@ -172,23 +175,40 @@ impl Simulation {
     fn step(&mut self, obs: &mut dyn Observer) -> Result<Option<Termination>, SimError> {
         options::check_budgets(self)?;
         let bound = time_events::next(self);
-        // Written in place by the attempt (a step is some 2 kB: not returned by value).
-        let mut step = integrate::Accepted::zeroed();
-        if !integrate::attempt(self, bound, &mut step)? {
+        // Written in place by the attempt (a step is some 3 kB: not returned by value, nor
+        // cleared for each step), in the workspace's buffer, which is put back after the step.
+        let mut step = self
+            .workspace
+            .accepted
+            .take()
+            .unwrap_or_else(|| Box::new(integrate::Accepted::zeroed()));
+        let result = self.step_with(&mut step, bound, obs);
+        self.workspace.accepted = Some(step);
+        result
+    }
+
+    /// [`step`](Self::step) with the step written into `step`.
+    fn step_with(
+        &mut self,
+        step: &mut integrate::Accepted,
+        bound: f64,
+        obs: &mut dyn Observer,
+    ) -> Result<Option<Termination>, SimError> {
+        if !integrate::attempt(self, bound, step)? {
             return Ok(None); // rejected: retried with a smaller size
         }
-        let end = locate::first_event(self, &mut step)?;
-        integrate::advance(self, &step, &end, obs)?;
+        let end = locate::first_event(self, step)?;
+        integrate::advance(self, step, &end, obs)?;
         let projection = project::onto_constraints(self, &end)?;
         if end.at_time_event && self.pause_at == Some(end.time) {
             self.paused = Some(fork::Paused {
-                step,
+                step: *step,
                 end,
                 projection,
             });
             return Ok(None);
         }
-        self.finish_step(&step, &end, &projection, obs)
+        self.finish_step(step, &end, &projection, obs)
     }
 
     /// The stages of a step after its projection: resolution, sleep, the stepper's restart and
