@@ -922,10 +922,57 @@ fn sweep_stdout(dir: &Path, text: &str, out: &str) -> String {
     String::from_utf8_lossy(&o.get_output().stdout).to_string()
 }
 
+/// Checks every row of the sweep `name` in `dir` over `key` against `handover run` of the same
+/// sample on its own (Fig. 1 cut to 9 s).
+fn assert_rows_are_the_runs_alone(dir: &Path, name: &str, key: &str) {
+    let mut rows = csv::Reader::from_path(dir.join(format!("{name}/results.csv"))).unwrap();
+    let header = rows.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for row in rows.records() {
+        let row = row.unwrap();
+        let value = &row[col(key)];
+        let alone = dir.join(format!("alone-{name}-{value}"));
+        handover()
+            .args([
+                "run",
+                "--preset",
+                "fig1",
+                "--no-plots",
+                "--set",
+                "timeline.end=9.0",
+            ])
+            .arg("--set")
+            .arg(format!("{key}={value}"))
+            .arg("--out")
+            .arg(&alone)
+            .assert()
+            .success();
+        let summary: serde_json::Value =
+            serde_json::from_str(&read(&alone.join("summary.json"))).unwrap();
+        for (column, field) in [
+            ("giver_release_time [s]", "giver_release_time"),
+            ("receiver_cue_time [s]", "receiver_cue_time"),
+            ("end_time [s]", "end_time"),
+            ("steps", "steps"),
+            ("events", "events"),
+        ] {
+            let v: f64 = row[col(column)].parse().unwrap();
+            assert_eq!(
+                v,
+                summary[field].as_f64().unwrap(),
+                "{column} at {key} = {value}"
+            );
+        }
+        assert_eq!(&row[col("outcome")], summary["outcome"].as_str().unwrap());
+    }
+}
+
 #[test]
 fn samples_that_differ_only_in_their_receiver_share_the_giver_alone_prefix() {
-    // Two receiver load rates on Fig. 1 (cut to 9 s): both runs go on from the base's run up
-    // to t_0, and each row is what `handover run` gives for that sample on its own.
+    // Two receiver load rates on Fig. 1 (cut to 9 s): the load rate acts from the start of the
+    // transfer on, so both runs go on from the base's run up to t_start; two initial grips act
+    // from the receiver's contact, so those go on from t_0. Each row is what `handover run`
+    // gives for that sample on its own.
     let dir = tempfile::tempdir().unwrap();
     let rates = r#"
 name = "rates"
@@ -937,49 +984,21 @@ key = "receiver.load_rate"
 values = [0.1, 0.3]
 "#;
     let stdout = sweep_stdout(dir.path(), rates, "rates");
-    let shared =
+    let transfer = "2 of the runs went on from the base's run up to the start of the transfer \
+                    (t_start = 6.5 s)";
+    assert!(stdout.contains(transfer), "{stdout}");
+    assert!(!stdout.contains("receiver's arrival"), "{stdout}");
+    assert_rows_are_the_runs_alone(dir.path(), "rates", "receiver.load_rate");
+    let grips = rates
+        .replace("\"rates\"", "\"grips\"")
+        .replace("receiver.load_rate", "receiver.initial_grip")
+        .replace("[0.1, 0.3]", "[0.4, 0.7]");
+    let stdout = sweep_stdout(dir.path(), &grips, "grips");
+    let arrival =
         "2 of the runs went on from the base's run up to the receiver's arrival (t_0 = 5.5 s)";
-    assert!(stdout.contains(shared), "{stdout}");
-    let mut rows = csv::Reader::from_path(dir.path().join("rates/results.csv")).unwrap();
-    let header = rows.headers().unwrap().clone();
-    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    for row in rows.records() {
-        let row = row.unwrap();
-        let rate = &row[col("receiver.load_rate")];
-        let alone = dir.path().join(format!("alone-{rate}"));
-        handover()
-            .args([
-                "run",
-                "--preset",
-                "fig1",
-                "--no-plots",
-                "--set",
-                "timeline.end=9.0",
-            ])
-            .arg("--set")
-            .arg(format!("receiver.load_rate={rate}"))
-            .arg("--out")
-            .arg(&alone)
-            .assert()
-            .success();
-        let summary: serde_json::Value =
-            serde_json::from_str(&read(&alone.join("summary.json"))).unwrap();
-        for (column, key) in [
-            ("giver_release_time [s]", "giver_release_time"),
-            ("receiver_cue_time [s]", "receiver_cue_time"),
-            ("end_time [s]", "end_time"),
-            ("steps", "steps"),
-            ("events", "events"),
-        ] {
-            let v: f64 = row[col(column)].parse().unwrap();
-            assert_eq!(
-                v,
-                summary[key].as_f64().unwrap(),
-                "{column} at load rate {rate}"
-            );
-        }
-        assert_eq!(&row[col("outcome")], summary["outcome"].as_str().unwrap());
-    }
+    assert!(stdout.contains(arrival), "{stdout}");
+    assert!(!stdout.contains("start of the transfer"), "{stdout}");
+    assert_rows_are_the_runs_alone(dir.path(), "grips", "receiver.initial_grip");
     // A sweep over a key that acts before t_0 shares nothing.
     let masses = rates
         .replace("\"rates\"", "\"masses\"")

@@ -290,8 +290,10 @@ fn sweep_runs(
         load_scenario(kind, name, text, first.clone())?;
     }
     let base = source(kind, name, text);
-    // The base's run up to the receiver's arrival, simulated once: the runs that differ from it
-    // only in their receiver go on from it (bit for bit the runs they would be).
+    // The base's run up to the receiver's arrival and on to the start of the transfer,
+    // simulated once: the runs that differ from it only in their receiver go on from it, from
+    // t_start those whose receiver differs only from then on (bit for bit the runs they would
+    // be).
     let prefix = load_resolved(base.clone(), &[]).ok().and_then(|loaded| {
         let mut sim = loaded.build().ok()?;
         sim.options.record_interval = None;

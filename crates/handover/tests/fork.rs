@@ -66,6 +66,61 @@ fn runs_that_differ_in_their_receiver_continue_from_one_prefix_bit_for_bit() {
 }
 
 #[test]
+fn runs_whose_receivers_differ_from_the_transfer_on_continue_from_the_longer_prefix_bit_for_bit() {
+    let base = built(&[]);
+    let prefix = Prefix::of(&base).expect("the default run has a shared prefix");
+    assert_eq!(
+        prefix.transfer_start(),
+        Some(6.5),
+        "t_start of the paper's Fig. 1"
+    );
+    let variants: [&[&str]; 9] = [
+        &[],
+        &["receiver.load_cap=0.07"],
+        &["receiver.load_rate=0.3", "receiver.cue_threshold=0.002"],
+        &["receiver.cue=\"ramp-relative\""],
+        &["receiver.behaviour=\"hesitant\""],
+        &["receiver.behaviour=\"weak\"", "receiver.load_cap=0.05"],
+        &["receiver.behaviour=\"delayed\"", "receiver.delay=0.2"],
+        &["receiver.behaviour=\"noisy\"", "receiver.seed=3"],
+        &["receiver.grip_slope=12.0", "timeline.end=9.0"],
+    ];
+    for sets in variants {
+        let sample = built(sets);
+        let what = format!("{sets:?}");
+        assert_eq!(base.transfer_prefix_end(&sample), Some(6.5), "{what}");
+        let (from, forked) = prefix.fork_from(&sample).expect("the sample shares it");
+        assert_eq!(from, 6.5, "{what}");
+        let (mut own, mut fork) = (Events::default(), Events::default());
+        let mut a = sample;
+        let ra = a.run(&mut own);
+        let mut b = forked;
+        let rb = b.run(&mut fork);
+        assert!(ra.stats.steps > 500, "{what}: a whole run");
+        assert_same_run(&(a, ra), &(b, rb), &what);
+        assert!(own.0.len() > 5, "{what}");
+        assert_eq!(own.0, fork.0, "{what}: the observer's events");
+    }
+    // Receivers that act differently between t_0 and t_start go on from t_0 only: another
+    // f_init, another controller, other placements, a behaviour that acts from its contact.
+    for sets in [
+        &["receiver.initial_grip=1.5"][..],
+        &["receiver.estimator_gain=50.0"],
+        &["receiver.behaviour=\"estimating\""],
+        &["receiver.placements[0].contact_height=0.005"],
+        &["timeline.end=6.0"],
+    ] {
+        let sample = built(sets);
+        let what = format!("{sets:?}");
+        assert_eq!(base.transfer_prefix_end(&sample), None, "{what}");
+        assert_eq!(base.shared_prefix_end(&sample), Some(5.5), "{what}");
+        let (from, forked) = prefix.fork_from(&sample).expect("the sample shares t_0");
+        assert_eq!(from, 5.5, "{what}");
+        assert_same_run(&run(sample), &run(forked), &what);
+    }
+}
+
+#[test]
 fn runs_that_differ_before_the_receiver_arrives_share_no_prefix() {
     let base = built(&[]);
     let prefix = Prefix::of(&base).expect("the default run has a shared prefix");

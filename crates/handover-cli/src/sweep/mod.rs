@@ -131,6 +131,12 @@ pub fn sweep_command(args: &SweepArgs) -> Result<(), CliError> {
         report.ran as f64 / report.wall_time.max(1e-9),
         out.join("results.csv").display()
     );
+    if let Some((t1, used)) = report.transfer_prefix {
+        println!(
+            "{used} of the runs went on from the base's run up to the start of the transfer (t_start = {} s), simulated once: they differ from it only in what their receiver does from then on",
+            handover::scenario::short_number(t1)
+        );
+    }
     if let Some((t0, used)) = report.shared_prefix {
         println!(
             "{used} of the runs went on from the base's run up to the receiver's arrival (t_0 = {} s), simulated once: they differ from it only in their receiver",

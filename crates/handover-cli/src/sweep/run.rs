@@ -67,9 +67,15 @@ fn run_sample(sweep: &Sweep, index: usize, shared: &SharedPrefix) -> (Vec<String
         let loaded = load(sweep.base.clone(), &sets).map_err(|e| e.to_string())?;
         let mut sim = loaded.build().map_err(|e| e.to_string())?;
         sim.options.record_interval = None;
-        if let Some(forked) = shared.prefix.as_ref().and_then(|p| p.fork(&sim)) {
+        if let Some((from, forked)) = shared.prefix.as_ref().and_then(|p| p.fork_from(&sim)) {
             sim = forked;
-            shared.used.fetch_add(1, Ordering::Relaxed);
+            let transfer = shared.prefix.as_ref().and_then(Prefix::transfer_start);
+            let counter = if transfer == Some(from) {
+                &shared.used_transfer
+            } else {
+                &shared.used
+            };
+            counter.fetch_add(1, Ordering::Relaxed);
         }
         let report = sim.run(&mut NoObserver);
         let error = match &report.termination {
@@ -109,13 +115,16 @@ fn run_sample(sweep: &Sweep, index: usize, shared: &SharedPrefix) -> (Vec<String
 }
 
 /// The base scenario's run (with the sweep's fixed `[set]` overrides) up to the receiver's
-/// arrival, simulated once: the samples that differ from it only in their receiver (and end
-/// time) go on from it, bit for bit the runs they
-/// would be ([`Prefix`]).
+/// arrival, and on to the start of the transfer, simulated once: the samples that differ from
+/// it only in their receiver (and end time) go on from t_0, those whose receiver differs only in
+/// what it does from the start of the transfer on from t_start, bit for bit the runs they would
+/// be ([`Prefix`]).
 struct SharedPrefix {
     prefix: Option<Prefix>,
-    /// Runs that went on from the prefix.
+    /// Runs that went on from the prefix at t_0.
     used: AtomicUsize,
+    /// Runs that went on from the prefix at t_start.
+    used_transfer: AtomicUsize,
 }
 
 impl SharedPrefix {
@@ -130,6 +139,7 @@ impl SharedPrefix {
         SharedPrefix {
             prefix,
             used: AtomicUsize::new(0),
+            used_transfer: AtomicUsize::new(0),
         }
     }
 }
@@ -274,8 +284,11 @@ pub struct SweepReport {
     /// The text summary (a whole sweep; a shard's is written by the merge).
     pub summary: Option<String>,
     /// The base's giver-alone prefix, when runs shared it: its end t_0 [s] and how many runs
-    /// went on from it.
+    /// went on from it there.
     pub shared_prefix: Option<(f64, usize)>,
+    /// The base's prefix continued to the start of the transfer, when runs shared it: its end
+    /// t_start [s] and how many runs went on from it there.
+    pub transfer_prefix: Option<(f64, usize)>,
 }
 
 /// Runs the sweep, or one shard of it, streaming rows to `results.csv` (flushed after each
@@ -427,6 +440,10 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepReport, C
         shared_prefix: shared.prefix.as_ref().and_then(|p| {
             let used = shared.used.load(Ordering::Relaxed);
             (used > 0).then_some((p.arrival(), used))
+        }),
+        transfer_prefix: shared.prefix.as_ref().and_then(|p| {
+            let used = shared.used_transfer.load(Ordering::Relaxed);
+            p.transfer_start().filter(|_| used > 0).map(|t1| (t1, used))
         }),
     })
 }

@@ -10,6 +10,14 @@
 //! strategy, placements) and options, and finishes that step as the sample's own run would.
 //! The forked run is therefore the sample's run, bit for bit: the same events, steps, forces
 //! and outcome (`tests/fork.rs` compares them).
+//!
+//! A second, longer prefix serves the runs whose receivers differ only in what they do from the
+//! start of the transfer t_start on (the load rate and cap, the cue, the behaviour among those
+//! that take the load from t_start: [`crate::strategy::ReceiverParams::same_until_transfer`]):
+//! from t_0 to t_start such a receiver only holds the object with f_init, so these runs are the
+//! same run up to t_start. That prefix is the first one continued to the step that lands on
+//! t_start, stopped there in the same way; a fork takes it with the sample's receiver
+//! parameters and options.
 
 use super::integrate::Accepted;
 use super::locate::StepEnd;
@@ -63,6 +71,30 @@ impl Simulation {
         ok.then_some(t0)
     }
 
+    /// The instant t_start up to which this run and `other` are the same run because their
+    /// receivers differ at most in what they do from the start of the transfer on: they share
+    /// the prefix to t_0 ([`shared_prefix_end`](Self::shared_prefix_end)), the receivers' placements,
+    /// contact time and controllers are equal, and their parameters act the same until t_start
+    /// ([`crate::strategy::ReceiverParams::same_until_transfer`]), which lies before both runs'
+    /// end times. `None` otherwise.
+    pub fn transfer_prefix_end(&self, other: &Simulation) -> Option<f64> {
+        self.shared_prefix_end(other)?;
+        let (a, b) = (self.data.receiver.as_ref()?, other.data.receiver.as_ref()?);
+        let t1 = a.strategy.params.same_until_transfer(&b.strategy.params)?;
+        let receiver = Hand::Receiver.index();
+        let same = t1 > a.contact_time
+            && t1 < self.options.end_time
+            && t1 < other.options.end_time
+            && a.placements == b.placements
+            && a.joint_angles == b.joint_angles
+            && a.contact_time == b.contact_time
+            && a.strategy.phase == b.strategy.phase
+            && a.strategy.cue_time == b.strategy.cue_time
+            && a.strategy.detector == b.strategy.detector
+            && self.data.hands[receiver] == other.data.hands[receiver];
+        same.then_some(t1)
+    }
+
     /// The instant t_0 up to which this run and `other` are the same run, if they are: neither
     /// started, recording nothing, the same model, options (the end time aside, both after
     /// t_0), state, giver (strategy, controller, sampling) and start, and each a receiver that
@@ -97,6 +129,9 @@ pub struct Prefix {
     paused: Simulation,
     /// t_0 [s].
     arrival: f64,
+    /// The run continued from `paused` and stopped at the start of the transfer t_start, and
+    /// t_start [s], when its receiver only holds the object until then.
+    transfer: Option<(Simulation, f64)>,
 }
 
 impl Prefix {
@@ -107,18 +142,13 @@ impl Prefix {
         let mut paused = sim.clone();
         let mut obs = NoObserver;
         paused.begin_segment(&mut obs).ok()?;
-        paused.pause_at = Some(arrival);
-        while paused.paused.is_none() && paused.data.state.time < arrival {
-            match paused.step(&mut obs) {
-                Ok(None) => {}
-                Ok(Some(_)) | Err(_) => return None,
-            }
-        }
-        paused.pause_at = None;
-        paused.paused.is_some().then_some(Prefix {
+        run_to_pause(&mut paused, arrival)?;
+        let transfer = continued_to_transfer(sim, &paused);
+        Some(Prefix {
             start: sim.clone(),
             paused,
             arrival,
+            transfer,
         })
     }
 
@@ -134,6 +164,31 @@ impl Prefix {
     /// prefix's events. It records no samples (neither run records), and it is run as it is:
     /// a sampler, a policy or a record interval set on it afterwards would start mid-step.
     pub fn fork(&self, sample: &Simulation) -> Option<Simulation> {
+        self.fork_from(sample).map(|(_, sim)| sim)
+    }
+
+    /// The start of the transfer t_start where the longer prefix stops, when the base's
+    /// receiver only holds the object until then (see the module's documentation) [s].
+    pub fn transfer_start(&self) -> Option<f64> {
+        self.transfer.as_ref().map(|(_, t1)| *t1)
+    }
+
+    /// [`fork`](Self::fork), with the instant the run goes on from: t_start when `sample`'s
+    /// receiver differs from the base's only in what it does from the start of the transfer on
+    /// ([`Simulation::transfer_prefix_end`]; the run is the longer prefix with the sample's
+    /// receiver parameters and options), else t_0.
+    pub fn fork_from(&self, sample: &Simulation) -> Option<(f64, Simulation)> {
+        if let Some((paused, t1)) = &self.transfer {
+            if self.start.transfer_prefix_end(sample) == Some(*t1) {
+                let mut sim = paused.clone();
+                sim.options = sample.options;
+                sim.workspace.tolerance = sample.options.tolerance();
+                if let (Some(r), Some(s)) = (sim.data.receiver.as_mut(), &sample.data.receiver) {
+                    r.strategy.params = s.strategy.params.clone();
+                }
+                return Some((*t1, sim));
+            }
+        }
         if self.start.shared_prefix_end(sample) != Some(self.arrival) {
             return None;
         }
@@ -151,6 +206,36 @@ impl Prefix {
         sim.workspace
             .record
             .forget_kinematics_sharing(Hand::Receiver);
-        Some(sim)
+        Some((self.arrival, sim))
     }
+}
+
+/// `paused` (`sim` stopped at t_0) continued to the start of the transfer and stopped inside the
+/// step that lands there, when `sim`'s receiver only holds the object until then; with t_start.
+fn continued_to_transfer(sim: &Simulation, paused: &Simulation) -> Option<(Simulation, f64)> {
+    let t1 = sim.transfer_prefix_end(sim)?;
+    let mut run = paused.clone();
+    let mut obs = NoObserver;
+    let p = run.paused.take()?;
+    match run.finish_step(&p.step, &p.end, &p.projection, &mut obs) {
+        Ok(None) => {}
+        Ok(Some(_)) | Err(_) => return None,
+    }
+    run_to_pause(&mut run, t1)?;
+    Some((run, t1))
+}
+
+/// Steps `run` (its segment begun) until the step that lands on `at` pauses it before its
+/// resolution; `None` when it ends, fails or passes `at` without pausing.
+fn run_to_pause(run: &mut Simulation, at: f64) -> Option<()> {
+    let mut obs = NoObserver;
+    run.pause_at = Some(at);
+    while run.paused.is_none() && run.data.state.time < at {
+        match run.step(&mut obs) {
+            Ok(None) => {}
+            Ok(Some(_)) | Err(_) => return None,
+        }
+    }
+    run.pause_at = None;
+    run.paused.as_ref().map(|_| ())
 }

@@ -126,6 +126,32 @@ pub struct ReceiverParams {
     pub recording: Option<Arc<Recording>>,
 }
 
+impl ReceiverParams {
+    /// The start of the transfer t_start [s] when a receiver with these parameters does nothing
+    /// between its contact and t_start but hold the object with f_init: a behaviour that takes
+    /// the load from t_start (every one but the estimating and the recorded receiver, which act
+    /// from their contact on). Its other parameters (the load rate and cap, the cue, the weak
+    /// grip, the delay, the slow factor, the pause, the noise, the grip slope and the initial
+    /// estimate, the behaviour among those) are read first at t_start ([`Receiver::on_time`]);
+    /// before it, [`Receiver::touch`], [`Receiver::next_time_event`] and [`Receiver::guard`]
+    /// read only f_init and t_start.
+    pub fn holds_until_transfer(&self) -> Option<f64> {
+        match self.behaviour {
+            ReceiverBehaviour::Estimating | ReceiverBehaviour::Recorded => None,
+            _ => Some(self.transfer_start),
+        }
+    }
+
+    /// Whether a receiver with these parameters and one with `other` act the same until the
+    /// start of the transfer, and t_start then: both hold until it
+    /// ([`holds_until_transfer`](Self::holds_until_transfer)) with the same f_init.
+    pub fn same_until_transfer(&self, other: &ReceiverParams) -> Option<f64> {
+        let t = self.holds_until_transfer()?;
+        (other.holds_until_transfer() == Some(t) && self.initial_grip == other.initial_grip)
+            .then_some(t)
+    }
+}
+
 /// The receiver's state machine.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Receiver {
