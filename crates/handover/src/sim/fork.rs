@@ -120,7 +120,10 @@ impl Simulation {
 }
 
 /// A run stopped at the receiver's arrival t_0, inside the step that lands there (before the
-/// time events at t_0 apply), from which runs that differ from it only in their receiver go on.
+/// time events at t_0 apply), from which runs that differ from it only in their receiver go on;
+/// and, when its receiver only holds the object until the start of the transfer, the same run
+/// stopped in the same way at t_start, from which runs whose receivers differ only from then on
+/// go on.
 #[derive(Debug, Clone)]
 pub struct Prefix {
     /// The run as built, not started.
@@ -157,12 +160,15 @@ impl Prefix {
         self.arrival
     }
 
-    /// `sample`'s run continued from this prefix, when the two share it
-    /// ([`Simulation::shared_prefix_end`] is t_0): the prefix's state with `sample`'s receiver
-    /// (controller, strategy and placements) and options. Running it finishes the step at t_0
-    /// and goes on to `sample`'s end, as `sample`'s own run would; its observer first gets the
-    /// prefix's events. It records no samples (neither run records), and it is run as it is:
-    /// a sampler, a policy or a record interval set on it afterwards would start mid-step.
+    /// `sample`'s run continued from this prefix, when the two share it: from the longer
+    /// prefix at t_start when [`Simulation::transfer_prefix_end`] is t_start (its state, the
+    /// base's receiver controller as it stands there, `sample`'s receiver parameters and
+    /// options), else from t_0 when [`Simulation::shared_prefix_end`] is t_0 (the prefix's state
+    /// with `sample`'s receiver: controller, strategy and placements, and options). Running it
+    /// finishes the paused step and goes on to `sample`'s end, as `sample`'s own run would; its
+    /// observer first gets the prefix's events. It records no samples (neither run records),
+    /// and it is run as it is: a sampler, a policy or a record interval set on it afterwards
+    /// would start mid-step (and, forked at t_start, after the receiver's grasp at t_0).
     pub fn fork(&self, sample: &Simulation) -> Option<Simulation> {
         self.fork_from(sample).map(|(_, sim)| sim)
     }
