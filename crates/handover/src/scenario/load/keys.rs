@@ -133,6 +133,16 @@ impl Schema {
         Ok(Schema { entries, defaults })
     }
 
+    /// The schema, built once per process ([`Schema::new`]): loading a scenario reads it, and a
+    /// sweep loads one per sample.
+    pub fn shared() -> Result<&'static Schema, String> {
+        static SCHEMA: std::sync::OnceLock<Result<Schema, String>> = std::sync::OnceLock::new();
+        SCHEMA
+            .get_or_init(|| Schema::new().map_err(|e| e.to_string()))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
     /// Every valid dotted key that names a value (not a table), in order.
     pub fn keys(&self) -> impl Iterator<Item = &str> {
         self.entries

@@ -220,7 +220,7 @@ impl Loaded {
 
     /// The first key other than `key` that `text` names and the user gave.
     fn cause_named_in(&self, text: &str, key: &str) -> Option<String> {
-        let schema = Schema::new().ok()?;
+        let schema = Schema::shared().ok()?;
         text.split(|c: char| !(c.is_ascii_alphanumeric() || "_.[]".contains(c)))
             .map(|w| w.trim_matches('.'))
             .filter(|w| w.contains('.') && *w != key)
@@ -295,7 +295,8 @@ impl Loaded {
 
 /// Parses the source, applies the `--set KEY=VALUE` overrides and validates the scenario.
 pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
-    let schema = Schema::new().map_err(|e| LoadError(vec![format!("the scenario schema: {e}")]))?;
+    let schema =
+        Schema::shared().map_err(|e| LoadError(vec![format!("the scenario schema: {e}")]))?;
     let at = |offset: Option<usize>| source.at(offset.map(|o| position(&source.text, o)));
     // Syntax.
     let document = DeTable::parse(&source.text).map_err(|e| {
@@ -317,7 +318,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
     // Unknown keys in the file, in the file's order: the first ones with the nearest valid key,
     // then a count (each is found in one pass; only the listed ones are located and matched).
     let mut unknown = Vec::new();
-    unknown_keys(&table, "", &schema, &mut unknown);
+    unknown_keys(&table, "", schema, &mut unknown);
     let mut unknown: Vec<(Option<usize>, String)> = unknown
         .into_iter()
         .map(|key| (offsets.get(&key).copied(), key))
@@ -375,13 +376,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
             ));
             continue;
         }
-        if let Err(e) = set_key(
-            &mut table,
-            &segments,
-            &[],
-            parse_value(text.trim()),
-            &schema,
-        ) {
+        if let Err(e) = set_key(&mut table, &segments, &[], parse_value(text.trim()), schema) {
             problems.push(format!("--set {arg}: {e}"));
             continue;
         }
@@ -402,7 +397,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
         &Value::Table(table.clone()),
         &schema.defaults,
         "",
-        &schema,
+        schema,
         &mut shape,
     );
     if !shape.is_empty() {
@@ -426,7 +421,7 @@ pub fn load(source: Source, sets: &[String]) -> Result<Loaded, LoadError> {
                 let (Ok(segments), Value::Table(t)) = (parse_key(&key), &mut trial) else {
                     continue;
                 };
-                if set_key(t, &segments, &[], value.clone(), &schema).is_err() {
+                if set_key(t, &segments, &[], value.clone(), schema).is_err() {
                     continue;
                 }
                 if let Err(e) = Scenario::deserialize(trial) {
