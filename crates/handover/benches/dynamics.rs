@@ -3,7 +3,7 @@
 //!
 //! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 0.45 µs), and
 //!   `grasp/evaluate_into` the same written into a reused `Evaluation`; `grasp/evaluate_stage`
-//!   one as an integrator's inner stage makes it (the touching fingers' contact frames only,
+//!   one as an integrator's inner stage makes it (what the solve reads of the touching fingers' frames,
 //!   the directions rotated from the last full evaluation's: five of a step's six);
 //! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six

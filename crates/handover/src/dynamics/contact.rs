@@ -177,18 +177,7 @@ pub(crate) fn contact_frame_with(
     };
     let r = model.fingers[i].tip_radius;
     let (n, t) = (at.normal, at.tangent);
-    // p̂ = [b, −a] for p = [a, b]; n·p̂ = n × p = t·p and t·p̂ = −n·p.
-    let p_hat = Vector2::new(at.arm.y, -at.arm.x);
-    let n_jv = kin.jacobian.transpose() * n;
-    let t_jv = kin.jacobian.transpose() * t;
-    let normal_row = Row {
-        finger: n_jv,
-        object: Vector3::new(-n.x, -n.y, n.dot(&p_hat)),
-    };
-    let tangent_row = Row {
-        finger: t_jv + Vector3::repeat(r),
-        object: Vector3::new(-t.x, -t.y, t.dot(&p_hat)),
-    };
+    let (normal_row, tangent_row) = rows(kin, r, n, t, at.arm);
     ContactFrame {
         feature,
         tip_in_object,
@@ -205,6 +194,116 @@ pub(crate) fn contact_frame_with(
         approach_velocity: normal_row.dot(qd, object_twist),
         slip_velocity: tangent_row.dot(qd, object_twist),
     }
+}
+
+/// [`contact_frame_with`] on a known feature, writing into `frame` only what the constrained
+/// solve reads: the feature, the normal and tangent, both rows, their velocity products and the
+/// slip velocity (by the same arithmetic, so to the same bits); the gap, the rolling
+/// coordinate, the contact points and the approach velocity are left as they were. On a vertex
+/// the whole frame is computed.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn contact_rows_into(
+    model: &Model,
+    i: usize,
+    feature: Feature,
+    kin: &FingerKinematics,
+    qd: &Vector3<f64>,
+    object_pose: &Vector3<f64>,
+    object_twist: &Vector3<f64>,
+    sc: (f64, f64),
+    frame: &mut ContactFrame,
+) {
+    let Feature::Edge(k) = feature else {
+        *frame = contact_frame_with(
+            model,
+            i,
+            Some(feature),
+            kin,
+            qd,
+            object_pose,
+            object_twist,
+            sc,
+        );
+        return;
+    };
+    let p_o = Vector2::new(object_pose.x, object_pose.y);
+    let at = FrameInputs {
+        model,
+        i,
+        kin,
+        pose: object_pose,
+        twist: object_twist,
+        sc,
+        rel: kin.tip - p_o,
+    };
+    let (n, t, rel_v, p_oc) = edge_frame(&at, k);
+    let r = model.fingers[i].tip_radius;
+    let (normal_row, tangent_row) = rows(kin, r, n, t, p_oc);
+    (frame.normal_bias, frame.tangent_bias) =
+        edge_biases(kin, (n, t), at.rel, rel_v, object_twist.z);
+    frame.feature = feature;
+    frame.normal = n;
+    frame.tangent = t;
+    frame.normal_row = normal_row;
+    frame.tangent_row = tangent_row;
+    frame.slip_velocity = tangent_row.dot(qd, object_twist);
+}
+
+/// The normal and rolling rows of a contact with normal `n`, tangent `t` and lever arm `arm`
+/// (the contact point's offset p − p_o in {P}) for a fingertip of radius `r`.
+#[inline]
+fn rows(
+    kin: &FingerKinematics,
+    r: f64,
+    n: Vector2<f64>,
+    t: Vector2<f64>,
+    arm: Vector2<f64>,
+) -> (Row, Row) {
+    // p̂ = [b, −a] for p = [a, b]; n·p̂ = n × p = t·p and t·p̂ = −n·p.
+    let p_hat = Vector2::new(arm.y, -arm.x);
+    let n_jv = kin.jacobian.transpose() * n;
+    let t_jv = kin.jacobian.transpose() * t;
+    let normal_row = Row {
+        finger: n_jv,
+        object: Vector3::new(-n.x, -n.y, n.dot(&p_hat)),
+    };
+    let tangent_row = Row {
+        finger: t_jv + Vector3::repeat(r),
+        object: Vector3::new(-t.x, -t.y, t.dot(&p_hat)),
+    };
+    (normal_row, tangent_row)
+}
+
+/// On edge k: the inward normal and the tangent in {P}, the relative velocity ṗ_t − ṗ_o and the
+/// lever arm p_ci − p_o = p_ti + r n_ci − p_o.
+#[inline]
+fn edge_frame(
+    at: &FrameInputs,
+    k: usize,
+) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Vector2<f64>) {
+    let r = at.model.fingers[at.i].tip_radius;
+    let p_o = Vector2::new(at.pose.x, at.pose.y);
+    let v_o = Vector2::new(at.twist.x, at.twist.y);
+    let n = rot(at.sc, -at.model.object.shape.normal(k));
+    let t = Vector2::new(-n.y, n.x);
+    (n, t, at.kin.tip_velocity - v_o, at.kin.tip + r * n - p_o)
+}
+
+/// The velocity products Ḋ_i ẋ and Ȧ_i ẋ of a contact on an edge (normal `n`, tangent `t`,
+/// `rel` = p_t − p_o, `rel_v` = ṗ_t − ṗ_o, θ̇_o = `thetad`).
+#[inline]
+fn edge_biases(
+    kin: &FingerKinematics,
+    (n, t): (Vector2<f64>, Vector2<f64>),
+    rel: Vector2<f64>,
+    rel_v: Vector2<f64>,
+    thetad: f64,
+) -> (f64, f64) {
+    (
+        n.dot(&kin.tip_bias) + 2.0 * thetad * t.dot(&rel_v) - thetad * thetad * n.dot(&rel),
+        t.dot(&kin.tip_bias) - 2.0 * thetad * n.dot(&rel_v) - thetad * thetad * t.dot(&rel),
+    )
 }
 
 /// What a feature gives a contact frame: the normal and tangent, the object's contact point in
@@ -238,16 +337,11 @@ struct FrameInputs<'a> {
 #[inline]
 fn edge_geometry(at: &FrameInputs, k: usize) -> FeatureGeometry {
     let (kin, sc, rel) = (at.kin, at.sc, at.rel);
-    let shape = &at.model.object.shape;
     let r = at.model.fingers[at.i].tip_radius;
-    let half = shape.offset(k);
+    let half = at.model.object.shape.offset(k);
     let (theta, thetad) = (at.pose.z, at.twist.z);
-    let p_o = Vector2::new(at.pose.x, at.pose.y);
-    let v_o = Vector2::new(at.twist.x, at.twist.y);
-    let n = rot(sc, -shape.normal(k));
-    let t = Vector2::new(-n.y, n.x);
-    let rel_v = kin.tip_velocity - v_o;
-    let p_oc = kin.tip + r * n - p_o;
+    let (n, t, rel_v, p_oc) = edge_frame(at, k);
+    let (normal_bias, tangent_bias) = edge_biases(kin, (n, t), rel, rel_v, thetad);
     FeatureGeometry {
         normal: n,
         tangent: t,
@@ -255,11 +349,8 @@ fn edge_geometry(at: &FrameInputs, k: usize) -> FeatureGeometry {
         arm: p_oc,
         gap: -n.dot(&rel) - (half + r),
         rolling_coordinate: t.dot(&rel) + r * (kin.orientation - theta),
-        normal_bias: n.dot(&kin.tip_bias) + 2.0 * thetad * t.dot(&rel_v)
-            - thetad * thetad * n.dot(&rel),
-        tangent_bias: t.dot(&kin.tip_bias)
-            - 2.0 * thetad * n.dot(&rel_v)
-            - thetad * thetad * t.dot(&rel),
+        normal_bias,
+        tangent_bias,
     }
 }
 

@@ -18,7 +18,7 @@
 //!
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
-use super::contact::{contact_frame_with, ContactFrame, Row};
+use super::contact::{contact_frame_with, contact_rows_into, ContactFrame, Row};
 use crate::model::{
     Directions, FingerDynamics, FingerKinematics, LinkDirections, Model, FINGERS, OBJECT,
 };
@@ -154,8 +154,10 @@ pub fn state_kinematics_into(model: &Model, state: &State, e: &mut Evaluation) {
 pub enum Frames {
     /// Every finger's (what the guards, the clearances and the records read).
     All,
-    /// The touching fingers' only: the constrained solve reads no other. The separated fingers'
-    /// frames in the evaluation are left as they were (an integrator's inner stages, whose
+    /// The touching fingers' only, and of those what the constrained solve reads: the feature,
+    /// the normal and tangent, the rows, their velocity products and the slip velocity. The
+    /// rest of their frames (gap, rolling coordinate, contact points, approach velocity) and the
+    /// separated fingers' frames are left as they were (an integrator's inner stages, whose
     /// guards and clearances nobody reads). The link and object directions are rotated from
     /// those of the last evaluation with every frame by the small differences of angle
     /// ([`crate::model::finger::NEAR_ANGLE`]; afresh beyond it), to a unit in the last place.
@@ -189,11 +191,30 @@ fn stage_into(
     (frames, touching): (Frames, &[bool; FINGERS]),
     e: &mut Evaluation,
 ) {
+    // One function for each kind of evaluation, each compiled for its own path.
+    match frames {
+        Frames::All => stage_frames_into::<true>(model, x, v, locked, features, touching, e),
+        Frames::Touching => stage_frames_into::<false>(model, x, v, locked, features, touching, e),
+    }
+}
+
+/// [`stage_into`] with every frame (`EXACT`), or the touching fingers' parts that the solve
+/// reads ([`Frames::Touching`]).
+#[inline(never)]
+fn stage_frames_into<const EXACT: bool>(
+    model: &Model,
+    x: &Coordinates,
+    v: &Coordinates,
+    locked: &[bool; FINGERS],
+    features: &[Option<crate::model::Feature>; FINGERS],
+    touching: &[bool; FINGERS],
+    e: &mut Evaluation,
+) {
     let pose = x.fixed_rows::<3>(OBJECT).into_owned();
     let twist = v.fixed_rows::<3>(OBJECT).into_owned();
     // An evaluation with every frame takes its sines and cosines afresh and keeps them as the
     // reference; an inner stage rotates the reference's by its small differences of angle.
-    let exact = frames == Frames::All;
+    let exact = EXACT;
     let sc = if exact {
         let sc = crate::model::finger::sin_cos(pose.z);
         e.object_reference = (pose.z, Vector2::new(sc.1, sc.0));
@@ -224,7 +245,20 @@ fn stage_into(
             );
             e.locked_at[i] = resting.then_some(q);
         }
-        if !exact && !touching[i] {
+        if !exact {
+            if let (true, Some(feature)) = (touching[i], features[i]) {
+                contact_rows_into(
+                    model,
+                    i,
+                    feature,
+                    &e.kinematics[i],
+                    &qd,
+                    &pose,
+                    &twist,
+                    sc,
+                    &mut e.contacts[i],
+                );
+            }
             continue;
         }
         e.contacts[i] = contact_frame_with(
@@ -970,6 +1004,77 @@ mod tests {
             state.velocity[k] = 0.01 * (k as f64 - 7.0);
         }
         (model, state)
+    }
+
+    /// An inner stage's evaluation ([`Frames::Touching`]) computes, of the touching fingers'
+    /// frames, the parts the solve reads by the same arithmetic as a full one: at the state of
+    /// the full evaluation it rotates from, the same bits in those parts, the accelerations and
+    /// the forces, in every mode combination, on edges and on vertices.
+    #[test]
+    fn an_inner_stage_gives_the_full_evaluation_s_rows_forces_and_accelerations_to_the_bit() {
+        let (model, base) = moving_grasp();
+        let modes = [
+            ContactMode::Rolling,
+            ContactMode::Sliding(SlipDirection::Positive),
+            ContactMode::Separated,
+        ];
+        let torques: [Vector3<f64>; FINGERS] =
+            std::array::from_fn(|i| Vector3::new(0.01 * i as f64, -0.02, 0.005));
+        let mut compared = 0;
+        for on_vertex in [false, true] {
+            for combination in 0..3usize.pow(FINGERS as u32) {
+                let mut state = base;
+                let mut c = combination;
+                for i in 0..FINGERS {
+                    state.modes[i] = modes[c % 3];
+                    c /= 3;
+                }
+                if on_vertex {
+                    // Finger 1 on the vertex at the lower end of its face.
+                    state.features[0] = crate::model::Feature::Vertex(0);
+                }
+                let mut full = Evaluation::zeroed();
+                evaluate_into(&model, &state, &torques, &mut full)
+                    .expect("the grasp's rows are independent");
+                let mut stage = full;
+                // Stale values where an inner stage writes, to see that it writes them.
+                for contact in &mut stage.contacts {
+                    contact.normal_row = Row::default();
+                    contact.tangent_row = Row::default();
+                    contact.normal_bias = f64::NAN;
+                    contact.tangent_bias = f64::NAN;
+                    contact.slip_velocity = f64::NAN;
+                }
+                stage.acceleration = Coordinates::zeros();
+                state_frames_into(&model, &state, Frames::Touching, &mut stage);
+                solve_into(&model, &state, &torques, &mut stage)
+                    .expect("the grasp's rows are independent");
+                for i in (0..FINGERS).filter(|&i| state.modes[i].touching()) {
+                    let (a, b) = (&full.contacts[i], &stage.contacts[i]);
+                    let what = format!("modes {:?}, finger {}", state.modes, i + 1);
+                    assert_eq!(a.feature, b.feature, "{what}");
+                    assert_eq!((a.normal, a.tangent), (b.normal, b.tangent), "{what}");
+                    assert_eq!(a.normal_row, b.normal_row, "{what}");
+                    assert_eq!(a.tangent_row, b.tangent_row, "{what}");
+                    assert_eq!(a.normal_bias.to_bits(), b.normal_bias.to_bits(), "{what}");
+                    assert_eq!(a.tangent_bias.to_bits(), b.tangent_bias.to_bits(), "{what}");
+                    assert_eq!(
+                        a.slip_velocity.to_bits(),
+                        b.slip_velocity.to_bits(),
+                        "{what}"
+                    );
+                }
+                assert_eq!(full.acceleration, stage.acceleration, "{:?}", state.modes);
+                assert_eq!(full.normal_force, stage.normal_force, "{:?}", state.modes);
+                assert_eq!(full.tangential_force, stage.tangential_force);
+                assert_eq!(
+                    full.friction_power.to_bits(),
+                    stage.friction_power.to_bits()
+                );
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 2 * 81);
     }
 
     /// The finger-block elimination against the full Schur complement (Cholesky when symmetric,
