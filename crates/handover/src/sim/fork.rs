@@ -186,9 +186,7 @@ impl Prefix {
     pub fn fork_from(&self, sample: &Simulation) -> Option<(f64, Simulation)> {
         if let Some((paused, t1)) = &self.transfer {
             if self.start.transfer_prefix_end(sample) == Some(*t1) {
-                let mut sim = paused.clone();
-                sim.options = sample.options;
-                sim.workspace.tolerance = sample.options.tolerance();
+                let mut sim = with_options(paused, sample);
                 if let (Some(r), Some(s)) = (sim.data.receiver.as_mut(), &sample.data.receiver) {
                     r.strategy.params = s.strategy.params.clone();
                 }
@@ -198,10 +196,8 @@ impl Prefix {
         if self.start.shared_prefix_end(sample) != Some(self.arrival) {
             return None;
         }
-        let mut sim = self.paused.clone();
+        let mut sim = with_options(&self.paused, sample);
         let receiver = Hand::Receiver.index();
-        sim.options = sample.options;
-        sim.workspace.tolerance = sample.options.tolerance();
         sim.data.hands[receiver] = sample.data.hands[receiver];
         sim.data.receiver = sample.data.receiver.clone();
         // The receiver's controller is the sample's: whether it has the plant's finger models
@@ -214,6 +210,14 @@ impl Prefix {
             .forget_kinematics_sharing(Hand::Receiver);
         Some((self.arrival, sim))
     }
+}
+
+/// A copy of the paused run `paused` with `sample`'s options (and the tolerance they give).
+fn with_options(paused: &Simulation, sample: &Simulation) -> Simulation {
+    let mut sim = paused.clone();
+    sim.options = sample.options;
+    sim.workspace.tolerance = sample.options.tolerance();
+    sim
 }
 
 /// `paused` (`sim` stopped at t_0) continued to the start of the transfer and stopped inside the
