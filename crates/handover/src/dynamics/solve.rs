@@ -65,6 +65,23 @@ pub struct Evaluation {
     link_reference: [LinkDirections; FINGERS],
     /// The object's angle θ_o [rad] at that evaluation and [cos θ_o, sin θ_o].
     object_reference: (f64, Vector2<f64>),
+    /// The active constraint slots of the last solve, kept while the contact modes stay.
+    active: ActiveCache,
+}
+
+/// The active constraint slots of the last solve into an [`Evaluation`] and the contact modes and
+/// μ they are of: the modes change only at events, so that the steps between them find the
+/// slots here. A cache: any two compare equal.
+#[derive(Debug, Clone, Copy)]
+struct ActiveCache {
+    key: Option<([ContactMode; FINGERS], u64)>,
+    active: Active,
+}
+
+impl PartialEq for ActiveCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl Evaluation {
@@ -89,6 +106,10 @@ impl Evaluation {
             locked_at: [None; FINGERS],
             link_reference: [LinkDirections::zero(); FINGERS],
             object_reference: (0.0, Vector2::new(1.0, 0.0)),
+            active: ActiveCache {
+                key: None,
+                active: Active::none(),
+            },
         }
     }
 }
@@ -334,7 +355,7 @@ fn symmetric_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
 /// The active constraint slots (2i normal, 2i+1 rolling), compacted in slot order; a slot's
 /// row is its contact's normal or tangent row, and its force column the same row, or for a
 /// sliding contact's normal slot that row plus κ = μ σ_i times the tangent row.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 struct Active {
     /// How many slots are active.
     n: usize,
@@ -574,7 +595,7 @@ fn solve3(k: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
     }
     // The rows of k⁻¹ are the cross products over the determinant.
     let delta = Vector3::new(c0.dot(g), c1.dot(g), c2.dot(g)) / det;
-    delta.iter().all(|v| v.is_finite()).then_some(delta)
+    (delta.x.is_finite() && delta.y.is_finite() && delta.z.is_finite()).then_some(delta)
 }
 
 /// What [`solve_constraints`] reads: inverse mass blocks, contacts, active slots, right side.
@@ -795,8 +816,15 @@ pub fn solve_into(
     }
     z[OBJECT + 1] = -model.gravity;
 
+    let key = Some((state.modes, model.friction.mu().to_bits()));
+    if e.active.key != key {
+        e.active = ActiveCache {
+            key,
+            active: active_rows(model, state),
+        };
+    }
     let contacts = &e.contacts;
-    let active = active_rows(model, state);
+    let active = &e.active.active;
     let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for r in 0..active.n {
@@ -810,7 +838,7 @@ pub fn solve_into(
         };
         rhs[r] = active.row(contacts, r).dot(&zi, &zo) + bias;
     }
-    let x = solve_constraints(&minv, &minv_object, contacts, &active, &rhs, time, &mut z)?;
+    let x = solve_constraints(&minv, &minv_object, contacts, active, &rhs, time, &mut z)?;
     e.acceleration = z;
     let lambda = active.by_slot(&x);
 

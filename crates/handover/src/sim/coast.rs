@@ -156,15 +156,19 @@ impl Coast {
         self.step_size = step_size;
     }
 
-    /// The (coasting vector, main vector) indices of each coasting finger's joint angles and
-    /// rates.
+    /// Calls `f` with the (coasting vector, main vector) indices of each coasting finger's joint
+    /// angles and rates (plain loops: a flattened iterator costs more than the copies it makes).
     #[inline]
-    fn coasting(&self) -> impl Iterator<Item = [(usize, usize); 6]> + '_ {
-        self.hand.into_iter().flat_map(move |hand| {
-            (0..2)
-                .filter(move |&k| self.fingers[k])
-                .map(move |k| components(hand, k))
-        })
+    fn each_component(&self, mut f: impl FnMut(usize, usize)) {
+        if let Some(hand) = self.hand {
+            for k in 0..2 {
+                if self.fingers[k] {
+                    for (c, m) in components(hand, k) {
+                        f(c, m);
+                    }
+                }
+            }
+        }
     }
 
     /// Writes the coasting fingers' joint angles and rates at `t` (within the coasting steps)
@@ -185,11 +189,7 @@ impl Coast {
         } else {
             s.interpolate(t.clamp(s.t0, s.t1()))
         };
-        for finger in self.coasting() {
-            for (k, m) in finger {
-                y[m] = c[k];
-            }
-        }
+        self.each_component(|k, m| y[m] = c[k]);
     }
 
     /// The dense output of the main step `step` at `t`, with the coasting fingers' joint angles
@@ -205,11 +205,7 @@ impl Coast {
     /// absolute tolerance: their scaled error is zero).
     pub fn main_tolerance(&self, tolerance: &Tolerance<N>) -> Tolerance<N> {
         let mut t = *tolerance;
-        for finger in self.coasting() {
-            for (_, m) in finger {
-                t.absolute[m] = f64::INFINITY;
-            }
-        }
+        self.each_component(|_, m| t.absolute[m] = f64::INFINITY);
         t
     }
 }

@@ -335,13 +335,31 @@ pub struct Stats {
     pub max_unmodelled_overlap: f64,
     /// Instants recorded (handed to the observers as samples).
     pub samples: u64,
+    /// The largest ratio |λ_i|/f_i kept of each contact, whose arctangent is its
+    /// `max_force_angle`: the ratios of later steps are compared with it, and an angle is
+    /// computed only for a larger one [-].
+    max_force_ratio: [Option<f64>; FINGERS],
 }
 
 impl Stats {
-    /// Keeps `angle` as finger i's largest force angle when it is larger [rad].
-    pub(crate) fn keep_force_angle(&mut self, i: usize, angle: f64) {
-        let m = &mut self.max_force_angle[i];
-        *m = Some(m.map_or(angle, |m| m.max(angle)));
+    /// Keeps the force angle atan(`ratio`) as finger i's largest when `ratio` is larger than the
+    /// largest kept (the arctangent is increasing, so that the angle kept is the largest one
+    /// of the ratios seen) [-].
+    pub(crate) fn keep_force_ratio(&mut self, i: usize, ratio: f64) {
+        // (Incomparable ratios, a NaN on either side, are left to the angle's own max.)
+        use std::cmp::Ordering::{Equal, Less};
+        let larger = |m: f64| !matches!(ratio.partial_cmp(&m), Some(Less | Equal));
+        if self.max_force_ratio[i].is_none_or(larger) {
+            self.max_force_ratio[i] = Some(ratio);
+            let angle = ratio.atan();
+            let m = &mut self.max_force_angle[i];
+            *m = Some(m.map_or(angle, |m| m.max(angle)));
+        }
+    }
+
+    /// The largest ratio |λ_i|/f_i of finger i kept so far ([`Self::keep_force_ratio`]) [-].
+    pub(crate) fn max_force_ratio(&self, i: usize) -> Option<f64> {
+        self.max_force_ratio[i]
     }
 }
 

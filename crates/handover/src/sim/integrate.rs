@@ -426,7 +426,12 @@ fn diverged_step(sim: &Simulation, step: &Step<N>) -> SimError {
 
 fn check_finite(sim: &Simulation) -> Result<(), SimError> {
     let s = &sim.data.state;
-    for (k, v) in s.position.iter().chain(s.velocity.iter()).enumerate() {
+    // (Over the contiguous slices: nalgebra's strided iterators cost more than the test.)
+    let (position, velocity) = (s.position.as_slice(), s.velocity.as_slice());
+    if position.iter().chain(velocity).all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    for (k, v) in position.iter().chain(velocity).enumerate() {
         if !v.is_finite() {
             return Err(SimError::Diverged {
                 time: s.time,

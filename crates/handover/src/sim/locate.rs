@@ -4,7 +4,7 @@
 use super::event::SimError;
 use super::integrate::{complete_dense, guards_at, last_stage, stepper, Accepted};
 use super::Simulation;
-use crate::closed_loop::{state_at, ClosedLoop, N};
+use crate::closed_loop::{state_at, N};
 use crate::contact::GuardValues;
 use crate::integrate::Step;
 use crate::model::FINGERS;
@@ -66,11 +66,11 @@ pub(super) fn first_event(sim: &mut Simulation, acc: &mut Accepted) -> Result<St
 /// peak is located.
 fn interior_peaks(sim: &Simulation, acc: &Accepted) -> [bool; FINGERS] {
     let end = &last_stage(sim).evaluation;
-    let largest = &sim.data.stats.max_force_angle;
+    let stats = &sim.data.stats;
     std::array::from_fn(|i| {
         let at_end = end.force_ratio(i).unwrap_or(0.0);
         let (ratio, at) = acc.stage_peaks[i];
-        at < acc.t1 && ratio > at_end && largest[i].is_none_or(|a| ratio > a.tan())
+        at < acc.t1 && ratio > at_end && stats.max_force_ratio(i).is_none_or(|r| ratio > r)
     })
 }
 
@@ -81,10 +81,13 @@ fn interior_peaks(sim: &Simulation, acc: &Accepted) -> [bool; FINGERS] {
 fn locate_peak(sim: &mut Simulation, acc: &Accepted, i: usize, until: f64) -> Result<(), SimError> {
     let step = &acc.step;
     // The negative ratio |λ_i|/f_i at t, minimised.
+    // (Evaluated into the recorded instants' workspace: the same values as a fresh closed
+    // loop's, without building one for each trial instant.)
     let mut cost = |t: f64| -> Result<f64, SimError> {
         let y = sim.workspace.coast.dense(step, t);
         let s = state_at(&sim.data.state, t, &y);
-        let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
+        let closed = &mut sim.workspace.record;
+        closed.evaluate(&sim.model, &sim.data.hands, &s)?;
         sim.data.stats.evaluations += 1;
         Ok(closed
             .evaluation
@@ -95,7 +98,7 @@ fn locate_peak(sim: &mut Simulation, acc: &Accepted, i: usize, until: f64) -> Re
     let (_, least) = brent_minimum(&mut cost, step.t0, until, acc.stage_peaks[i].1, tolerance)?;
     let largest = -least;
     if largest.is_finite() {
-        sim.data.stats.keep_force_angle(i, largest.atan());
+        sim.data.stats.keep_force_ratio(i, largest);
     }
     Ok(())
 }
@@ -210,9 +213,11 @@ fn bisect(
     let value_at = |sim: &mut Simulation, t: f64| -> Result<GuardValues, SimError> {
         let y = sim.workspace.coast.dense(step, t);
         let s = state_at(&sim.data.state, t, &y);
-        let closed = ClosedLoop::at(&sim.model, &sim.data.hands, &s)?;
+        sim.workspace
+            .record
+            .evaluate(&sim.model, &sim.data.hands, &s)?;
         sim.data.stats.evaluations += 1;
-        Ok(guards_at(sim, &s, &closed))
+        Ok(guards_at(sim, &s, &sim.workspace.record))
     };
     // Bisection on "some guard has crossed by t", which finds the earliest crossing.
     if !g0.crossed_by(&value_at(sim, t1)?) {

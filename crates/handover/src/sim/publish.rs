@@ -175,7 +175,7 @@ fn keep_books(sim: &mut Simulation, end: &StepEnd) {
     }
     for i in 0..FINGERS {
         if let Some(ratio) = e.force_ratio(i).filter(|_| s.modes[i].touching()) {
-            d.stats.keep_force_angle(i, ratio.atan());
+            d.stats.keep_force_ratio(i, ratio);
         }
     }
 }
