@@ -4,7 +4,8 @@
 //! - `grasp/evaluate`: one evaluation of the constrained dynamics (target ≤ 0.45 µs), and
 //!   `grasp/evaluate_into` the same written into a reused `Evaluation`; `grasp/evaluate_stage`
 //!   one as an integrator's inner stage makes it (what the solve reads of the touching fingers' frames,
-//!   the directions rotated from the last full evaluation's: five of a step's six);
+//!   the directions rotated from the last full evaluation's, the inertia terms held for the
+//!   step: five of a step's six);
 //! - `grasp/vector_field`: both controllers and the dynamics, one stage of the integrator;
 //! - `grasp/dopri5_step`: one Dormand–Prince step of the closed loop (six evaluations and six
 //!   pairs of controller updates);
@@ -58,9 +59,11 @@ fn bench_grasp(c: &mut Criterion) {
     });
     // An integrator's inner stage: the touching fingers' contact frames only, the link and
     // object directions rotated from those of the last full evaluation (here at the same
-    // state), as five of the six evaluations of a Dormand–Prince step are made.
+    // state), the fingers' inertia terms held for the step, as five of the six evaluations of
+    // a Dormand–Prince step are made.
     let mut stage = Evaluation::zeroed();
     dynamics::evaluate_into(&g.model, &g.state, &tau, &mut stage).expect("the grasp evaluates");
+    stage.hold_inertia_terms(&g.model);
     group.bench_function("evaluate_stage", |b| {
         b.iter(|| {
             dynamics::state_frames_into(

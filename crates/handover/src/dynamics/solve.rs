@@ -19,6 +19,7 @@
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
 use super::contact::{contact_frame_with, contact_rows_into, ContactFrame, Row};
+use crate::model::finger::InertiaTerms;
 use crate::model::{
     Directions, FingerDynamics, FingerKinematics, LinkDirections, Model, FINGERS, OBJECT,
 };
@@ -67,6 +68,19 @@ pub struct Evaluation {
     object_reference: (f64, Vector2<f64>),
     /// The active constraint slots of the last solve, kept while the contact modes stay.
     active: ActiveCache,
+    /// The fingers' inertia terms, held by an integrator over a step ([`Self::hold_inertia_terms`]).
+    inertia: InertiaCache,
+}
+
+/// The fingers' [`InertiaTerms`] while an integrator holds them for a step's stages (None: each
+/// evaluation computes them). A cache: any two compare equal.
+#[derive(Debug, Clone, Copy)]
+struct InertiaCache(Option<[InertiaTerms; FINGERS]>);
+
+impl PartialEq for InertiaCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// The active constraint slots of the last solve into an [`Evaluation`] and the contact modes and
@@ -93,6 +107,20 @@ impl Evaluation {
         (normal > 0.0).then(|| (self.tangential_force[i] / normal).abs())
     }
 
+    /// Keeps the fingers' [`InertiaTerms`] of `model` for the evaluations that follow, until
+    /// [`Self::release_inertia_terms`]: an integrator holds them over a step, whose stages
+    /// then take them from here instead of from the link parameters (to the same bits).
+    pub fn hold_inertia_terms(&mut self, model: &Model) {
+        self.inertia = InertiaCache(Some(std::array::from_fn(|i| {
+            model.fingers[i].inertia_terms()
+        })));
+    }
+
+    /// Ends [`Self::hold_inertia_terms`]: each evaluation computes the terms again.
+    pub fn release_inertia_terms(&mut self) {
+        self.inertia = InertiaCache(None);
+    }
+
     /// An evaluation with every field zero, to be written by [`evaluate_into`].
     pub fn zeroed() -> Self {
         Evaluation {
@@ -110,6 +138,7 @@ impl Evaluation {
                 key: None,
                 active: Active::none(),
             },
+            inertia: InertiaCache(None),
         }
     }
 }
@@ -252,7 +281,13 @@ fn stage_frames_into<const EXACT: bool>(
         let resting = locked[i] && qd.x == 0.0 && qd.y == 0.0 && qd.z == 0.0;
         let cached = resting && e.locked_at[i] == Some(q);
         if !cached {
-            model.fingers[i].evaluate_near_into(
+            let finger = &model.fingers[i];
+            let terms = match &e.inertia.0 {
+                Some(terms) => terms[i],
+                None => finger.inertia_terms(),
+            };
+            finger.evaluate_near_with(
+                &terms,
                 &q,
                 &qd,
                 model.gravity,

@@ -329,11 +329,40 @@ impl Finger {
     /// computation of the gravity torques, for the evaluation and the controllers alike.
     #[inline]
     fn gravity_with(&self, u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
+        gravity_from(&self.gravity_moments(), u, gravity)
+    }
+
+    /// The coefficients of cos α_j in g(q) / g: the mass moments about joint j of the links
+    /// beyond it [kg·m].
+    #[inline]
+    fn gravity_moments(&self) -> [f64; JOINTS] {
         let [l0, l1, l2] = &self.links;
-        let g2 = l2.mass * l2.com_offset * u[2].x;
-        let g1 = (l1.mass * l1.com_offset + l2.mass * l1.length) * u[1].x + g2;
-        let g0 = (l0.mass * l0.com_offset + (l1.mass + l2.mass) * l0.length) * u[0].x + g1;
-        Vector3::new(gravity * g0, gravity * g1, gravity * g2)
+        [
+            l0.mass * l0.com_offset + (l1.mass + l2.mass) * l0.length,
+            l1.mass * l1.com_offset + l2.mass * l1.length,
+            l2.mass * l2.com_offset,
+        ]
+    }
+
+    /// The configuration-independent terms of the closed-form dynamics
+    /// ([`Self::evaluate_near_with`]): they depend on the link parameters only, so that an
+    /// integrator computes them once a step rather than at every stage.
+    pub fn inertia_terms(&self) -> InertiaTerms {
+        let [l0, l1, l2] = &self.links;
+        let (m1, m2) = (l1.mass, l2.mass);
+        let (r0, r1, r2) = (l0.com_offset, l1.com_offset, l2.com_offset);
+        let a2 = m2 * r2 * r2 + l2.inertia;
+        let a1 = m1 * r1 * r1 + l1.inertia + m2 * l1.length * l1.length + a2;
+        let a0 = l0.mass * r0 * r0 + l0.inertia + (m1 + m2) * l0.length * l0.length + a1;
+        InertiaTerms {
+            diagonal: [a0, a1, a2],
+            coupling: [
+                (m1 * r1 + m2 * l1.length) * l0.length,
+                m2 * r2 * l0.length,
+                m2 * r2 * l1.length,
+            ],
+            gravity_moments: self.gravity_moments(),
+        }
     }
 
     /// Mass matrix, Coriolis/centripetal vector and gravity torques at (q, q̇) in one pass.
@@ -387,19 +416,8 @@ impl Finger {
         kinematics: &mut FingerKinematics,
         dynamics: &mut FingerDynamics,
     ) {
-        let a = absolute(q);
-        let u = match directions {
-            Directions::Fresh(kept) => {
-                let u = [dir(a[0]), dir(a[1]), dir(a[2])];
-                *kept = LinkDirections { angles: a, dirs: u };
-                u
-            }
-            Directions::Near(reference) => {
-                std::array::from_fn(|j| rotated(&reference.dirs[j], reference.angles[j], a[j]))
-            }
-        };
-        *kinematics = self.kinematics_with(&u, q, qd);
-        *dynamics = self.dynamics_with(&u, qd, gravity);
+        let terms = self.inertia_terms();
+        self.evaluate_near_with(&terms, q, qd, gravity, directions, kinematics, dynamics);
     }
 
     /// Kinematics and gravity torques at (q, q̇): what a hand controller needs.
@@ -416,12 +434,8 @@ impl Finger {
         )
     }
 
-    /// M(q), C(q, q̇) q̇ and g(q) in closed form from the link directions: the entries of
-    /// Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj), Σ_j m_j J_cjᵀ J̇_cj q̇ and Σ_j m_j g J_cjᵀ [0 1]ᵀ
-    /// written out in the cosines c_ab = u_a·u_b and sines s_ab = u_a × u_b of the differences
-    /// of the link angles (docs/model.md, "Fingers"), about a third of the operations of
-    /// the Jacobian products ([`Self::mass_matrix`], [`Self::coriolis_matrix`], to which the
-    /// tests hold M and C q̇; g they hold to the gradient of the potential energy).
+    /// M(q), C(q, q̇) q̇ and g(q) in closed form from the link directions ([`dynamics_from`]
+    /// with this finger's inertia terms).
     #[inline]
     fn dynamics_with(
         &self,
@@ -429,52 +443,37 @@ impl Finger {
         qd: &Vector3<f64>,
         gravity: f64,
     ) -> FingerDynamics {
-        let [l0, l1, l2] = &self.links;
-        let (m1, m2) = (l1.mass, l2.mass);
-        let (r0, r1, r2) = (l0.com_offset, l1.com_offset, l2.com_offset);
-        // The configuration-independent inertias (the diagonal sums) and couplings.
-        let a2 = m2 * r2 * r2 + l2.inertia;
-        let a1 = m1 * r1 * r1 + l1.inertia + m2 * l1.length * l1.length + a2;
-        let a0 = l0.mass * r0 * r0 + l0.inertia + (m1 + m2) * l0.length * l0.length + a1;
-        let b01 = (m1 * r1 + m2 * l1.length) * l0.length;
-        let b02 = m2 * r2 * l0.length;
-        let b12 = m2 * r2 * l1.length;
-        // cos and sin of α_b − α_a.
-        let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
-        let (c01, c02, c12) = (u[0].dot(&u[1]), u[0].dot(&u[2]), u[1].dot(&u[2]));
-        let (s01, s02, s12) = (
-            cross(&u[0], &u[1]),
-            cross(&u[0], &u[2]),
-            cross(&u[1], &u[2]),
-        );
-        let (k01, k02, k12) = (b01 * c01, b02 * c02, b12 * c12);
-        let m22 = a2;
-        let m12 = a2 + k12;
-        let m11 = a1 + 2.0 * k12;
-        let m02 = m12 + k02;
-        let m01 = m11 + k01 + k02;
-        let m00 = a0 + 2.0 * (k01 + k02 + k12);
-        let mass = Matrix3::new(
-            m00, m01, m02, //
-            m01, m11, m12, //
-            m02, m12, m22,
-        );
-        // Squared absolute link rates.
-        let ad = absolute(qd);
-        let w = [ad[0] * ad[0], ad[1] * ad[1], ad[2] * ad[2]];
-        let (t01, t02, t12) = (b01 * s01, b02 * s02, b12 * s12);
-        let coriolis = Vector3::new(
-            -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1])),
-            (t01 + t02) * w[0] - t12 * (w[2] - w[1]),
-            t02 * w[0] + t12 * w[1],
-        );
-        FingerDynamics {
-            mass,
-            coriolis,
-            gravity: self.gravity_with(u, gravity),
-        }
+        dynamics_from(&self.inertia_terms(), u, qd, gravity)
     }
 
+    /// [`Self::evaluate_near_into`] with the finger's [`InertiaTerms`] given (computed by
+    /// [`Self::inertia_terms`] from its present link parameters): the same values to the bit.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_near_with(
+        &self,
+        terms: &InertiaTerms,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        gravity: f64,
+        directions: Directions,
+        kinematics: &mut FingerKinematics,
+        dynamics: &mut FingerDynamics,
+    ) {
+        let a = absolute(q);
+        let u = match directions {
+            Directions::Fresh(kept) => {
+                let u = [dir(a[0]), dir(a[1]), dir(a[2])];
+                *kept = LinkDirections { angles: a, dirs: u };
+                u
+            }
+            Directions::Near(reference) => {
+                std::array::from_fn(|j| rotated(&reference.dirs[j], reference.angles[j], a[j]))
+            }
+        };
+        *kinematics = self.kinematics_with(&u, q, qd);
+        *dynamics = dynamics_from(terms, &u, qd, gravity);
+    }
     /// Kinetic energy ½ q̇ᵀ M(q) q̇ [J], with the closed-form M(q) of the evaluation (so that
     /// the energy computed from a state and the one from its evaluation agree to the bit).
     pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
@@ -569,6 +568,80 @@ pub struct IkError {
     pub min: f64,
     /// Farthest reachable distance [m].
     pub max: f64,
+}
+
+/// The configuration-independent terms of a finger's closed-form dynamics
+/// ([`Finger::inertia_terms`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InertiaTerms {
+    /// The diagonal sums a_0, a_1, a_2 of M(q): the inertias about joint j of the links beyond
+    /// it with the links straight [kg·m²].
+    pub diagonal: [f64; JOINTS],
+    /// The couplings b_01, b_02, b_12, the coefficients of cos(α_b − α_a) in M(q) and of
+    /// sin(α_b − α_a) in C(q, q̇) q̇ [kg·m²].
+    pub coupling: [f64; 3],
+    /// The coefficients of cos α_j in g(q) / g [kg·m].
+    pub gravity_moments: [f64; JOINTS],
+}
+
+/// g(q) from the gravity moments and the link directions [N·m].
+#[inline]
+fn gravity_from(moments: &[f64; JOINTS], u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
+    let g2 = moments[2] * u[2].x;
+    let g1 = moments[1] * u[1].x + g2;
+    let g0 = moments[0] * u[0].x + g1;
+    Vector3::new(gravity * g0, gravity * g1, gravity * g2)
+}
+
+/// M(q), C(q, q̇) q̇ and g(q) in closed form from a finger's [`InertiaTerms`] and its link
+/// directions: the entries of Σ_j (m_j J_cjᵀ J_cj + I_j J_ωjᵀ J_ωj), Σ_j m_j J_cjᵀ J̇_cj q̇ and
+/// Σ_j m_j g J_cjᵀ [0 1]ᵀ written out in the cosines c_ab = u_a·u_b and sines s_ab = u_a × u_b
+/// of the differences of the link angles (docs/model.md, "Fingers"), about a third of the
+/// operations of the Jacobian products ([`Finger::mass_matrix`], [`Finger::coriolis_matrix`],
+/// to which the tests hold M and C q̇; g they hold to the gradient of the potential energy).
+#[inline]
+fn dynamics_from(
+    terms: &InertiaTerms,
+    u: &[Vector2<f64>; JOINTS],
+    qd: &Vector3<f64>,
+    gravity: f64,
+) -> FingerDynamics {
+    let [a0, a1, a2] = terms.diagonal;
+    let [b01, b02, b12] = terms.coupling;
+    // cos and sin of α_b − α_a.
+    let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
+    let (c01, c02, c12) = (u[0].dot(&u[1]), u[0].dot(&u[2]), u[1].dot(&u[2]));
+    let (s01, s02, s12) = (
+        cross(&u[0], &u[1]),
+        cross(&u[0], &u[2]),
+        cross(&u[1], &u[2]),
+    );
+    let (k01, k02, k12) = (b01 * c01, b02 * c02, b12 * c12);
+    let m22 = a2;
+    let m12 = a2 + k12;
+    let m11 = a1 + 2.0 * k12;
+    let m02 = m12 + k02;
+    let m01 = m11 + k01 + k02;
+    let m00 = a0 + 2.0 * (k01 + k02 + k12);
+    let mass = Matrix3::new(
+        m00, m01, m02, //
+        m01, m11, m12, //
+        m02, m12, m22,
+    );
+    // Squared absolute link rates.
+    let ad = absolute(qd);
+    let w = [ad[0] * ad[0], ad[1] * ad[1], ad[2] * ad[2]];
+    let (t01, t02, t12) = (b01 * s01, b02 * s02, b12 * s12);
+    let coriolis = Vector3::new(
+        -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1])),
+        (t01 + t02) * w[0] - t12 * (w[2] - w[1]),
+        t02 * w[0] + t12 * w[1],
+    );
+    FingerDynamics {
+        mass,
+        coriolis,
+        gravity: gravity_from(&terms.gravity_moments, u, gravity),
+    }
 }
 
 #[cfg(test)]

@@ -381,6 +381,8 @@ struct Field<'a> {
     /// The link directions of each finger at the last step end, from which the inner stages
     /// rotate theirs.
     reference: [LinkDirections; 2],
+    /// Each finger's inertia terms (its link parameters do not change over the main step).
+    terms: [crate::model::finger::InertiaTerms; 2],
     output: ControlOutput,
     evaluations: u64,
 }
@@ -405,6 +407,7 @@ impl<'a> Field<'a> {
             kinematics: [FingerKinematics::zeroed(); 2],
             dynamics: [FingerDynamics::zeroed(); 2],
             reference: [LinkDirections::zero(); 2],
+            terms: indices.map(|i| model.fingers[i].inertia_terms()),
             output: ControlOutput::zeroed(),
             evaluations: 0,
         };
@@ -426,7 +429,8 @@ impl<'a> Field<'a> {
         } else {
             Directions::Near(&self.reference[k])
         };
-        self.model.fingers[self.indices[k]].evaluate_near_into(
+        self.model.fingers[self.indices[k]].evaluate_near_with(
+            &self.terms[k],
             &q,
             &qd,
             self.model.gravity,

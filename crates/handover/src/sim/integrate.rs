@@ -162,6 +162,9 @@ fn take_step(
         .expect("a segment starts its stepper before its first step");
     let (y, dy) = (&st.y, &st.dy);
     let workspace = &mut sim.workspace.closed_loop;
+    // The fingers' inertia terms once for the step's stages (the model may change between
+    // steps, not within one).
+    workspace.evaluation.hold_inertia_terms(model);
     let stages = &mut sim.workspace.stages;
     let coast = &sim.workspace.coast;
     let coasting = coast.any();
@@ -193,12 +196,14 @@ fn take_step(
     } else {
         sim.workspace.tolerance
     };
-    match method {
-        Method::DormandPrince54 => dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out)?,
-        Method::Dop853 => dop853_step_into(&mut f, t, y, dy, h, &tolerance, stages, out)?,
-    }
+    let stepped = match method {
+        Method::DormandPrince54 => dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out),
+        Method::Dop853 => dop853_step_into(&mut f, t, y, dy, h, &tolerance, stages, out),
+    };
+    sim.workspace.closed_loop.evaluation.release_inertia_terms();
+    stepped?;
     if coasting {
-        coast.fill(t + h, &mut out.y1);
+        sim.workspace.coast.fill(t + h, &mut out.y1);
     }
     debug_assert_eq!(
         evaluations, stage_count,
