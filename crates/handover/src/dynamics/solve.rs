@@ -1072,7 +1072,9 @@ mod tests {
     /// An inner stage's evaluation ([`Frames::Touching`]) computes, of the touching fingers'
     /// frames, the parts the solve reads by the same arithmetic as a full one: at the state of
     /// the full evaluation it rotates from, the same bits in those parts, the accelerations and
-    /// the forces, in every mode combination, on edges and on vertices.
+    /// the forces, in every mode combination, on edges and on vertices; and so does a full
+    /// evaluation into a reused workspace with the inertia terms held and the active slots of
+    /// the combination before.
     #[test]
     fn an_inner_stage_gives_the_full_evaluation_s_rows_forces_and_accelerations_to_the_bit() {
         let (model, base) = moving_grasp();
@@ -1084,6 +1086,10 @@ mod tests {
         let torques: [Vector3<f64>; FINGERS] =
             std::array::from_fn(|i| Vector3::new(0.01 * i as f64, -0.02, 0.005));
         let mut compared = 0;
+        // One evaluation reused across the combinations, with the fingers' inertia terms held:
+        // its active slots kept from the combination before must be found stale.
+        let mut reused = Evaluation::zeroed();
+        reused.hold_inertia_terms(&model);
         for on_vertex in [false, true] {
             for combination in 0..3usize.pow(FINGERS as u32) {
                 let mut state = base;
@@ -1099,6 +1105,12 @@ mod tests {
                 let mut full = Evaluation::zeroed();
                 evaluate_into(&model, &state, &torques, &mut full)
                     .expect("the grasp's rows are independent");
+                evaluate_into(&model, &state, &torques, &mut reused)
+                    .expect("the grasp's rows are independent");
+                assert_eq!(full.finger_dynamics, reused.finger_dynamics);
+                assert_eq!(full.acceleration, reused.acceleration, "{:?}", state.modes);
+                assert_eq!(full.normal_force, reused.normal_force, "{:?}", state.modes);
+                assert_eq!(full.tangential_force, reused.tangential_force);
                 let mut stage = full;
                 // Stale values where an inner stage writes, to see that it writes them.
                 for contact in &mut stage.contacts {
