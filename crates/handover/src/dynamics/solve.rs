@@ -282,12 +282,16 @@ fn stage_frames_into<const EXACT: bool>(
         let cached = resting && e.locked_at[i] == Some(q);
         if !cached {
             let finger = &model.fingers[i];
+            let computed;
             let terms = match &e.inertia.0 {
-                Some(terms) => terms[i],
-                None => finger.inertia_terms(),
+                Some(terms) => &terms[i],
+                None => {
+                    computed = finger.inertia_terms();
+                    &computed
+                }
             };
             finger.evaluate_near_with(
-                &terms,
+                terms,
                 &q,
                 &qd,
                 model.gravity,
