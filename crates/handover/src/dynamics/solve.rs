@@ -67,35 +67,28 @@ pub struct Evaluation {
     /// The object's angle θ_o [rad] at that evaluation and [cos θ_o, sin θ_o].
     object_reference: (f64, Vector2<f64>),
     /// The active constraint slots of the last solve, kept while the contact modes stay.
-    active: ActiveCache,
-    /// The fingers' inertia terms, held by an integrator over a step ([`Self::hold_inertia_terms`]).
-    inertia: InertiaCache,
+    active: Kept<KeptSlots>,
+    /// The fingers' inertia terms while an integrator holds them for a step's stages
+    /// ([`Self::hold_inertia_terms`]; None: each evaluation computes them).
+    inertia: Kept<Option<[InertiaTerms; FINGERS]>>,
 }
 
-/// The fingers' [`InertiaTerms`] while an integrator holds them for a step's stages (None: each
-/// evaluation computes them). A cache: any two compare equal.
+/// What an [`Evaluation`] keeps to save work, not a result of it: any two compare equal.
 #[derive(Debug, Clone, Copy)]
-struct InertiaCache(Option<[InertiaTerms; FINGERS]>);
+struct Kept<T>(T);
 
-impl PartialEq for InertiaCache {
+impl<T> PartialEq for Kept<T> {
     fn eq(&self, _: &Self) -> bool {
         true
     }
 }
 
-/// The active constraint slots of the last solve into an [`Evaluation`] and the contact modes and
-/// μ they are of: the modes change only at events, so that the steps between them find the
-/// slots here. A cache: any two compare equal.
+/// The active constraint slots of the last solve and the contact modes and μ they are of: the
+/// modes change only at events, so that the steps between them find the slots here.
 #[derive(Debug, Clone, Copy)]
-struct ActiveCache {
+struct KeptSlots {
     key: Option<([ContactMode; FINGERS], u64)>,
     active: Active,
-}
-
-impl PartialEq for ActiveCache {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
 }
 
 impl Evaluation {
@@ -111,14 +104,14 @@ impl Evaluation {
     /// [`Self::release_inertia_terms`]: an integrator holds them over a step, whose stages
     /// then take them from here instead of from the link parameters (to the same bits).
     pub fn hold_inertia_terms(&mut self, model: &Model) {
-        self.inertia = InertiaCache(Some(std::array::from_fn(|i| {
+        self.inertia = Kept(Some(std::array::from_fn(|i| {
             model.fingers[i].inertia_terms()
         })));
     }
 
     /// Ends [`Self::hold_inertia_terms`]: each evaluation computes the terms again.
     pub fn release_inertia_terms(&mut self) {
-        self.inertia = InertiaCache(None);
+        self.inertia = Kept(None);
     }
 
     /// An evaluation with every field zero, to be written by [`evaluate_into`].
@@ -134,11 +127,11 @@ impl Evaluation {
             locked_at: [None; FINGERS],
             link_reference: [LinkDirections::zero(); FINGERS],
             object_reference: (0.0, Vector2::new(1.0, 0.0)),
-            active: ActiveCache {
+            active: Kept(KeptSlots {
                 key: None,
                 active: Active::none(),
-            },
-            inertia: InertiaCache(None),
+            }),
+            inertia: Kept(None),
         }
     }
 }
@@ -856,14 +849,14 @@ pub fn solve_into(
     z[OBJECT + 1] = -model.gravity;
 
     let key = Some((state.modes, model.friction.mu().to_bits()));
-    if e.active.key != key {
-        e.active = ActiveCache {
+    if e.active.0.key != key {
+        e.active = Kept(KeptSlots {
             key,
             active: active_rows(model, state),
-        };
+        });
     }
     let contacts = &e.contacts;
-    let active = &e.active.active;
+    let active = &e.active.0.active;
     let mut rhs = [0.0; SLOTS];
     let zo = z.fixed_rows::<3>(OBJECT).into_owned();
     for r in 0..active.n {

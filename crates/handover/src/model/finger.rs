@@ -325,8 +325,8 @@ impl Finger {
         self.gravity_with(&dirs(q), gravity)
     }
 
-    /// g(q) in closed form from the link directions (docs/model.md, "Fingers"): the one
-    /// computation of the gravity torques, for the evaluation and the controllers alike.
+    /// g(q) in closed form from the link directions ([`gravity_from`] with this finger's
+    /// gravity moments).
     #[inline]
     fn gravity_with(&self, u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
         gravity_from(&self.gravity_moments(), u, gravity)
@@ -474,6 +474,7 @@ impl Finger {
         *kinematics = self.kinematics_with(&u, q, qd);
         *dynamics = dynamics_from(terms, &u, qd, gravity);
     }
+
     /// Kinetic energy ½ q̇ᵀ M(q) q̇ [J], with the closed-form M(q) of the evaluation (so that
     /// the energy computed from a state and the one from its evaluation agree to the bit).
     pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
@@ -574,8 +575,9 @@ pub struct IkError {
 /// ([`Finger::inertia_terms`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InertiaTerms {
-    /// The diagonal sums a_0, a_1, a_2 of M(q): the inertias about joint j of the links beyond
-    /// it with the links straight [kg·m²].
+    /// a_0, a_1, a_2: the configuration-independent parts of M(q)'s diagonal entries, M_jj =
+    /// a_j + 2 Σ of the couplings b_kl c_kl with j ≤ k (the inertias about joint j of the links
+    /// beyond it, their cross terms aside) [kg·m²].
     pub diagonal: [f64; JOINTS],
     /// The couplings b_01, b_02, b_12, the coefficients of cos(α_b − α_a) in M(q) and of
     /// sin(α_b − α_a) in C(q, q̇) q̇ [kg·m²].
@@ -584,7 +586,9 @@ pub struct InertiaTerms {
     pub gravity_moments: [f64; JOINTS],
 }
 
-/// g(q) from the gravity moments and the link directions [N·m].
+/// g(q) in closed form from the gravity moments and the link directions (docs/model.md,
+/// "Fingers"): the one computation of the gravity torques, for the evaluation and the
+/// controllers alike [N·m].
 #[inline]
 fn gravity_from(moments: &[f64; JOINTS], u: &[Vector2<f64>; JOINTS], gravity: f64) -> Vector3<f64> {
     let g2 = moments[2] * u[2].x;
