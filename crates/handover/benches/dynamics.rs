@@ -235,12 +235,17 @@ fn bench_scenarios(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(6))
         .sample_size(10);
-    // The Fig. 1 run by the Dormand–Prince 5(4) pair alone (`simulation.high_order = false`),
-    // against which the default's 8(5,3) steps are measured.
-    let mut five = fig1();
+    // The Fig. 1 run by the Dormand–Prince pairs alone (`simulation.extended_stability =
+    // false`), against which the default's steps by the pair of extended stability are
+    // measured, and by their 5(4) pair alone (`simulation.high_order = false` too), against
+    // which the 8(5,3) steps are.
+    let mut dormand_prince = fig1();
+    dormand_prince.options.extended_stability = false;
+    let mut five = dormand_prince.clone();
     five.options.high_order = false;
     for (name, sim) in [
         ("fig1", fig1()),
+        ("fig1_dormand_prince", dormand_prince),
         ("fig1_five", five),
         ("one_hand_3s", one_hand()),
     ] {

@@ -3,10 +3,12 @@
 //!
 //! ```sh
 //! cargo run --release -p handover --example fig1_steps [REPEATS] [--no-phases] [--five]
+//!     [--dormand-prince]
 //! ```
 //!
-//! `--no-phases` runs only the timed runs (for an instruction count of whole runs); `--five`
-//! steps by the Dormand–Prince 5(4) pair alone (`simulation.high_order = false`).
+//! `--no-phases` runs only the timed runs (for an instruction count of whole runs);
+//! `--dormand-prince` steps by the Dormand–Prince pairs alone (`simulation.extended_stability =
+//! false`), and `--five` by their 5(4) pair alone (`simulation.high_order = false` too).
 //!
 //! The phases: 0–1.5 s the grasp settling, 1.5–5.5 s holding, 5.5–6.5 s the receiver's
 //! approach and grasp, 6.5–7.5 s the transfer and the release, 7.5–12 s the receiver alone.
@@ -26,10 +28,12 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(1);
     let five = std::env::args().any(|a| a == "--five");
+    let dormand_prince = five || std::env::args().any(|a| a == "--dormand-prince");
     let build = |end: f64| {
         let mut sc = Scenario::default();
         sc.timeline.end = end;
         sc.simulation.high_order = !five;
+        sc.simulation.extended_stability = !dormand_prince;
         let mut sim = sc.build().expect("the default scenario builds");
         sim.options.record_interval = None;
         sim

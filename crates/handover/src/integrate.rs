@@ -1,10 +1,13 @@
-//! Two embedded Runge–Kutta pairs of Dormand and Prince on fixed-size vectors (Hairer, Nørsett &
-//! Wanner, *Solving ODEs I*, §II.4–II.6, II.10): the 5(4) pair with its 4th-order continuous
-//! extension, six evaluations a step; and the 8(5,3) pair "DOP853", twelve evaluations a step,
+//! Embedded Runge–Kutta pairs on fixed-size vectors (Hairer, Nørsett & Wanner, *Solving ODEs I*,
+//! §II.4–II.6, II.10): the 5(4) pair of Dormand and Prince with its 4th-order continuous
+//! extension, six evaluations a step; their 8(5,3) pair "DOP853", twelve evaluations a step,
 //! whose 7th-order continuous extension takes three more, made only for a step whose dense output
-//! is read ([`dop853_dense_into`]). The 5(4) pair is the cheaper where stability or the largest
-//! step bounds the step, the 8(5,3) pair where accuracy does (the simulation chooses between
-//! them step by step).
+//! is read ([`dop853_dense_into`]); and a seven-stage 5(4) pair of extended stability, stable on
+//! the negative real axis to h λ = −8.75 against the Dormand–Prince pair's −3.31
+//! ([`extended54_step_into`]). The 8(5,3) pair is the cheaper where accuracy bounds the step, the
+//! pair of extended stability where the stability of stiff, well-damped modes does (a grasp held
+//! at rest), the Dormand–Prince 5(4) pair in between (the simulation chooses between them step
+//! by step).
 //!
 //! Only the single step lives here: the simulation loop decides acceptance, step size, event
 //! location on the dense output, and projection onto the constraints between steps. It is written
@@ -77,6 +80,9 @@ pub enum Method {
     DormandPrince54,
     /// Dormand–Prince 8(5,3), twelve evaluations a step ([`dop853_step_into`]).
     Dop853,
+    /// The seven-stage 5(4) pair of extended stability, seven evaluations a step
+    /// ([`extended54_step_into`]).
+    Extended54,
 }
 
 impl Method {
@@ -85,6 +91,7 @@ impl Method {
         match self {
             Method::DormandPrince54 => 6,
             Method::Dop853 => 12,
+            Method::Extended54 => 7,
         }
     }
 
@@ -93,6 +100,7 @@ impl Method {
         match self {
             Method::DormandPrince54 => step_factor(error),
             Method::Dop853 => dop853_step_factor(error),
+            Method::Extended54 => step_factor(error),
         }
     }
 }
@@ -102,12 +110,17 @@ impl Method {
 pub enum Dense {
     /// The 5(4) pair's, of 4th order.
     Fourth,
-    /// The 8(5,3) pair's before its three extra stages: the cubic Hermite interpolant of the step's
-    /// ends (its values and derivatives there), until [`dop853_dense_into`] makes it
-    /// [`Dense::Seventh`].
+    /// The cubic Hermite interpolant of the step's ends (its values and derivatives there), of 3rd
+    /// order: the 8(5,3) pair's before its three extra stages, until [`dop853_dense_into`] makes
+    /// it [`Dense::Seventh`], and the pair of extended stability's after a change of the vector
+    /// field ([`extended54_step_into`]).
     Hermite,
     /// The 8(5,3) pair's, of 7th order.
     Seventh,
+    /// The quintic Hermite interpolant of the step's ends and the previous step's start (values
+    /// and derivatives at the three instants), of 5th order: the pair of extended stability's
+    /// when the previous step lies on the same solution.
+    ThreePoint,
 }
 
 /// One attempted step from (t0, y0) of size h, with its error estimate and dense output.
@@ -151,7 +164,7 @@ impl<const N: usize> Step<N> {
         let d = &self.dense;
         match self.dense_output {
             Dense::Fourth => d[0] + (d[1] + (d[2] + (d[3] + d[4] * s1) * s) * s1) * s,
-            Dense::Hermite | Dense::Seventh => {
+            Dense::Hermite | Dense::Seventh | Dense::ThreePoint => {
                 let high = d[5] + (d[6] + d[7] * s) * s1;
                 d[0] + (d[1] + (d[2] + (d[3] + (d[4] + high * s) * s1) * s) * s1) * s
             }
@@ -253,6 +266,206 @@ pub fn dopri5_step_into<const N: usize, E>(
         d[4][j] = (k1[j] * D1 + k3[j] * D3 + k4[j] * D4 + k5[j] * D5 + k6[j] * D6 + k7[j] * D7) * h;
     }
     step.dense_output = Dense::Fourth;
+    finish(step, t0, h, error);
+    Ok(())
+}
+
+/// Stages of the pair of extended stability ([`extended54_step_into`]).
+const EXTENDED_STAGES: usize = 7;
+
+// The pair of extended stability: seven stages of order 5 and an embedded 4th-order solution
+// that takes the stage at the step's end (FSAL). Its coefficients were found numerically (to
+// round-off) as a solution of the 17 order conditions of order 5 whose stability polynomial is
+// Σ_{k≤5} z^k/k! + z⁶/1018.42 + z⁷/22137.2: the seven-stage polynomial of order 5 with the
+// longest interval of the negative real axis, [−8.75, 0] (the 5(4) pair's is [−3.31, 0]), within
+// which |R| ≤ 0.9 beyond z = −1; with the eight-stage order-4 system singular, so that an
+// embedded 4th-order solution other than the 5th-order one exists; and among the solutions
+// found, the smallest 6th-order error coefficients (2-norm 5.1e-3). The embedded solution is
+// scaled so that its 5th-order error coefficients have the norm of the Dormand–Prince pair's
+// (1.38e-3). The tests hold the order of the step and of its estimate, and the stability
+// interval.
+const EXTENDED_A: [[f64; EXTENDED_STAGES]; EXTENDED_STAGES] = [
+    [0.0; EXTENDED_STAGES],
+    [0.23615706656098384, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [
+        0.1162745941439122,
+        0.1351569185149044,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.14072077989139348,
+        -3.164768809375552,
+        4.037620742345878,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.28525146420231534,
+        -7.446079479565664,
+        8.649273062883545,
+        -0.015448522103921307,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.7120987861209663,
+        -8.47562949435782,
+        10.50343185980743,
+        -1.5158032784581639,
+        0.6233851747610877,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.05660373343261112,
+        -1.7753594073891965,
+        2.5792653148143367,
+        0.35818360182506814,
+        0.10709975708311434,
+        -0.212585532900747,
+        0.0,
+    ],
+];
+/// The 5th-order weights.
+const EXTENDED_B: [f64; EXTENDED_STAGES] = [
+    0.06430855701813418,
+    0.0011647736429004176,
+    0.4433619769054483,
+    0.5984950121565826,
+    -0.215431345734968,
+    -0.06311146533326865,
+    0.17121249134517125,
+];
+/// The 5th-order weights less the embedded 4th-order ones, the last for f(t0 + h, y1).
+const EXTENDED_E: [f64; EXTENDED_STAGES + 1] = [
+    -0.0026043340724099945,
+    -0.000684391557504668,
+    0.011367557610561796,
+    -0.007661096728188266,
+    0.019175151047728572,
+    -0.009016288504910056,
+    -0.023345598658769284,
+    0.012769000863491876,
+];
+
+/// The start of the step before, on the same solution: its instant, state and derivative, from
+/// which the pair of extended stability's dense output is interpolated ([`Dense::ThreePoint`]).
+pub type Previous<'a, const N: usize> = (f64, &'a SVector<f64, N>, &'a SVector<f64, N>);
+
+/// Attempts one step of the 5(4) pair of extended stability: seven evaluations, stable on the
+/// negative real axis to h λ = −8.75 (the Dormand–Prince pair to −3.31), so that where stiff,
+/// well-damped modes and not accuracy bound the step it takes steps more than twice as long for
+/// one more evaluation; its error constants are larger. Its dense output is the quintic Hermite
+/// interpolant of the step's ends and of `previous`, the start of the step before on the same
+/// solution ([`Dense::ThreePoint`], of 5th order), or without it the cubic Hermite one of the
+/// ends ([`Dense::Hermite`], of 3rd order). `dy0` is f(t0, y0) (the previous step's `dy1`).
+#[allow(clippy::too_many_arguments)]
+pub fn extended54_step_into<const N: usize, E>(
+    f: &mut impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>) -> Result<(), E>,
+    t0: f64,
+    y0: &SVector<f64, N>,
+    dy0: &SVector<f64, N>,
+    h: f64,
+    previous: Option<Previous<N>>,
+    tol: &Tolerance<N>,
+    step: &mut Step<N>,
+) -> Result<(), E> {
+    let mut k = [SVector::<f64, N>::zeros(); EXTENDED_STAGES];
+    k[0].copy_from(dy0);
+    let mut y = SVector::<f64, N>::zeros();
+    for i in 1..EXTENDED_STAGES {
+        let a = &EXTENDED_A[i];
+        for j in 0..N {
+            let mut sum = 0.0;
+            for (m, km) in k.iter().enumerate().take(i) {
+                sum += km[j] * a[m];
+            }
+            y[j] = y0[j] + sum * h;
+        }
+        let c: f64 = a.iter().sum();
+        f(t0 + c * h, &y, &mut k[i])?;
+    }
+    for j in 0..N {
+        let mut sum = 0.0;
+        for (km, b) in k.iter().zip(EXTENDED_B) {
+            sum += km[j] * b;
+        }
+        step.y1[j] = y0[j] + sum * h;
+    }
+    f(t0 + h, &step.y1, &mut step.dy1)?;
+    let (y1, k_end) = (&step.y1, &step.dy1);
+    let mut sum = 0.0;
+    for q in 0..N {
+        let mut err = k_end[q] * EXTENDED_E[EXTENDED_STAGES];
+        for (km, e) in k.iter().zip(EXTENDED_E) {
+            err += km[q] * e;
+        }
+        let e = err * h / tol.scale(q, y0, y1);
+        sum += e * e;
+    }
+    let error = (sum / N as f64).sqrt();
+    hermite_into(step, y0, dy0, h);
+    let d = &mut step.dense;
+    if let Some((t_before, y_before, dy_before)) = previous {
+        // P(s) = H(s) + w(s) (d4 + d5 s), w = s² (1 − s)², s = (t − t0)/h: the cubic Hermite
+        // interpolant H of the ends corrected, with the ends untouched, to the value and the
+        // derivative at s = −r, the previous step's start.
+        let r = (t0 - t_before) / h;
+        if r > 0.0 && r.is_finite() {
+            let s = -r;
+            let s1 = 1.0 - s;
+            let w = s * s * s1 * s1;
+            let dw = 2.0 * s * s1 * (s1 - s);
+            // [w, w s; w', w' s + w] (d4, d5) = (y − H, h y' − H').
+            let (m00, m01, m10, m11) = (w, w * s, dw, dw * s + w);
+            let det = m00 * m11 - m01 * m10;
+            if det.abs() > 0.0 && det.is_finite() {
+                for j in 0..N {
+                    let (c1, c2, c3) = (d[1][j], d[2][j], d[3][j]);
+                    // H = y0 + c1 s + c2 s s1 + c3 s² s1, and its derivative in s.
+                    let value = y0[j] + s * (c1 + s1 * (c2 + c3 * s));
+                    let slope = c1 + c2 * (s1 - s) + c3 * s * (2.0 * s1 - s);
+                    let (u, v) = (y_before[j] - value, dy_before[j] * h - slope);
+                    d[4][j] = (u * m11 - v * m01) / det;
+                    d[5][j] = (v * m00 - u * m10) / det;
+                }
+                step.dense_output = Dense::ThreePoint;
+            }
+        }
+    }
+    finish(step, t0, h, error);
+    Ok(())
+}
+
+/// The cubic Hermite interpolant of the step from (y0, ẏ0) to (`step.y1`, `step.dy1`) into
+/// `step`'s dense output ([`Dense::Hermite`]).
+fn hermite_into<const N: usize>(
+    step: &mut Step<N>,
+    y0: &SVector<f64, N>,
+    dy0: &SVector<f64, N>,
+    h: f64,
+) {
+    let delta = step.y1 - y0;
+    let d = &mut step.dense;
+    d[0] = *y0;
+    d[1] = delta;
+    d[2] = dy0 * h - delta;
+    d[3] = delta * 2.0 - (dy0 + step.dy1) * h;
+    for term in &mut d[4..] {
+        *term = SVector::zeros();
+    }
+    step.dense_output = Dense::Hermite;
+}
+
+/// The step's start, size and scaled error (infinite when not finite: the step is rejected).
+fn finish<const N: usize>(step: &mut Step<N>, t0: f64, h: f64, error: f64) {
     step.t0 = t0;
     step.h = h;
     step.error = if error.is_finite() {
@@ -260,7 +473,6 @@ pub fn dopri5_step_into<const N: usize, E>(
     } else {
         f64::INFINITY
     };
-    Ok(())
 }
 
 /// The stage derivatives of a DOP853 step, kept for its dense output: k_1 … k_12, f(t0 + h, y1)
@@ -544,7 +756,7 @@ pub fn dop853_step_into<const N: usize, E>(
     step.y1 = y0 + weighted * h;
     f(t0 + h, &step.y1, &mut step.dy1)?;
     k[12] = step.dy1;
-    let (y1, dy1) = (&step.y1, &step.dy1);
+    let y1 = &step.y1;
     // The 5th-order estimate and the 3rd-order one (b − b̂, in Hairer's scaling), each per unit h.
     let e5 = combination(E5, k);
     let mut e3 = weighted;
@@ -564,23 +776,8 @@ pub fn dop853_step_into<const N: usize, E>(
     } else {
         h.abs() * sum5 / (denominator * N as f64).sqrt()
     };
-    let delta = y1 - y0;
-    let d = &mut step.dense;
-    d[0] = *y0;
-    d[1] = delta;
-    d[2] = dy0 * h - delta;
-    d[3] = delta * 2.0 - (dy0 + dy1) * h;
-    for term in &mut d[4..] {
-        *term = SVector::zeros();
-    }
-    step.dense_output = Dense::Hermite;
-    step.t0 = t0;
-    step.h = h;
-    step.error = if error.is_finite() {
-        error
-    } else {
-        f64::INFINITY
-    };
+    hermite_into(step, y0, dy0, h);
+    finish(step, t0, h, error);
     Ok(())
 }
 
@@ -630,7 +827,7 @@ pub fn step_factor(error: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector2;
+    use nalgebra::{Vector1, Vector2};
 
     /// Harmonic oscillator y'' = −y: steps and dense output against the exact solution.
     #[test]
@@ -734,5 +931,119 @@ mod tests {
         let mut s = Step::zeroed();
         dopri5_step_into(&mut field(), 0.0, &y0, &dy0, 0.1, &tol, &mut s).unwrap();
         assert_eq!(s.error, f64::INFINITY);
+        let mut s = Step::zeroed();
+        extended54_step_into(&mut field(), 0.0, &y0, &dy0, 0.1, None, &tol, &mut s).unwrap();
+        assert_eq!(s.error, f64::INFINITY);
+    }
+
+    /// A pendulum at large amplitude (θ̈ = −sin θ) with a forcing in time, so that every
+    /// elementary differential of order up to 5 is excited: from the same state, the pair of
+    /// extended stability's step against the exact flow (DOP853 in 64 small steps) has a local
+    /// error O(h⁶), its error estimate (of the embedded 4th-order solution) O(h⁵), and its dense
+    /// output (the cubic Hermite interpolant) O(h⁴), exact at the ends.
+    #[test]
+    fn extended_pair_step_estimate_and_dense_output_are_of_orders_five_four_and_three() {
+        fn field(t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) -> Result<(), ()> {
+            *dy = Vector2::new(y[1], -y[0].sin() + 0.3 * (1.7 * t).cos());
+            Ok(())
+        }
+        let mut f = field;
+        let tol = Tolerance {
+            relative: 0.0,
+            absolute: Vector2::repeat(1.0),
+        };
+        // The flow from 0 to t1 by DOP853 in 64 steps.
+        let exact = |y0: &Vector2<f64>, t1: f64| {
+            let (mut t, mut y, mut g) = (0.0, *y0, field);
+            let n = 64;
+            for _ in 0..n {
+                let mut dy = Vector2::zeros();
+                g(t, &y, &mut dy).unwrap();
+                let (mut stages, mut s) = (Dop853Stages::zeroed(), Step::zeroed());
+                let h = t1 / n as f64;
+                dop853_step_into(&mut g, t, &y, &dy, h, &tol, &mut stages, &mut s).unwrap();
+                (t, y) = (t + h, s.y1);
+            }
+            y
+        };
+        let y0 = Vector2::new(1.2, 0.4);
+        let mut dy0 = Vector2::zeros();
+        f(0.0, &y0, &mut dy0).unwrap();
+        let (mut errs, mut estimates, mut dense_errs) = (vec![], vec![], vec![]);
+        let mut three_point_errs = vec![];
+        for h in [0.4, 0.2, 0.1] {
+            let mut s = Step::zeroed();
+            extended54_step_into(&mut f, 0.0, &y0, &dy0, h, None, &tol, &mut s).unwrap();
+            assert_eq!(s.dense_output, Dense::Hermite);
+            errs.push((s.y1 - exact(&y0, h)).norm());
+            estimates.push(s.error);
+            let tm = 0.37 * h;
+            dense_errs.push((s.interpolate(tm) - exact(&y0, tm)).norm());
+            assert!((s.interpolate(0.0) - y0).norm() < 1e-15);
+            assert!((s.interpolate(h) - s.y1).norm() < 1e-15);
+            // With the start of a step before, 0.8 h earlier on the same solution.
+            let t_before = -0.8 * h;
+            let y_before = exact(&y0, t_before);
+            let mut dy_before = Vector2::zeros();
+            field(t_before, &y_before, &mut dy_before).unwrap();
+            let previous = Some((t_before, &y_before, &dy_before));
+            let mut p = Step::zeroed();
+            extended54_step_into(&mut f, 0.0, &y0, &dy0, h, previous, &tol, &mut p).unwrap();
+            assert_eq!(p.dense_output, Dense::ThreePoint);
+            assert_eq!((p.y1, p.error), (s.y1, s.error));
+            three_point_errs.push((p.interpolate(tm) - exact(&y0, tm)).norm());
+            assert!((p.interpolate(0.0) - y0).norm() < 1e-15);
+            assert!((p.interpolate(h) - p.y1).norm() < 1e-15);
+        }
+        for k in 0..2 {
+            let (step, estimate, dense) = (
+                errs[k] / errs[k + 1],
+                estimates[k] / estimates[k + 1],
+                dense_errs[k] / dense_errs[k + 1],
+            );
+            assert!((48.0..80.0).contains(&step), "step order: {errs:?}");
+            assert!(
+                (24.0..40.0).contains(&estimate),
+                "estimate order: {estimates:?}"
+            );
+            assert!((12.0..20.0).contains(&dense), "dense order: {dense_errs:?}");
+            let three = three_point_errs[k] / three_point_errs[k + 1];
+            assert!(
+                (48.0..80.0).contains(&three),
+                "three-point order: {three_point_errs:?}"
+            );
+        }
+    }
+
+    /// On ẏ = λ y with λ < 0 the pair of extended stability's step multiplies y by its stability
+    /// polynomial R(h λ): |R| ≤ 1 up to h |λ| = 8.75 (and at most 0.9 beyond 1 and below 8.7),
+    /// against the Dormand–Prince 5(4) pair's 3.31.
+    #[test]
+    fn extended_pair_is_stable_on_the_real_axis_to_eight_and_three_quarters() {
+        let tol = Tolerance {
+            relative: 0.0,
+            absolute: Vector1::repeat(1.0),
+        };
+        let growth = |hl: f64, extended: bool| {
+            let mut f = |_t: f64, y: &Vector1<f64>, dy: &mut Vector1<f64>| -> Result<(), ()> {
+                *dy = y * hl;
+                Ok(())
+            };
+            let (y0, dy0) = (Vector1::new(1.0), Vector1::new(hl));
+            let mut s = Step::zeroed();
+            if extended {
+                extended54_step_into(&mut f, 0.0, &y0, &dy0, 1.0, None, &tol, &mut s).unwrap();
+            } else {
+                dopri5_step_into(&mut f, 0.0, &y0, &dy0, 1.0, &tol, &mut s).unwrap();
+            }
+            s.y1[0].abs()
+        };
+        for k in 1..=870 {
+            let z = -(k as f64) / 100.0;
+            let r = growth(z, true);
+            assert!(r <= if k > 100 { 0.9 } else { 1.0 }, "|R({z})| = {r}");
+        }
+        assert!(growth(-8.8, true) > 1.0);
+        assert!(growth(-3.3, false) <= 1.0 && growth(-3.35, false) > 1.0);
     }
 }

@@ -4,7 +4,7 @@
 //! while it coasts, whose impact is located as without coasting.
 
 mod common;
-use common::observers::{traced, Trace};
+use common::observers::{close_instants, traced, Trace};
 use common::{move_open_target, physical_events, preset, same_physical_events};
 use handover::scenario::Scenario;
 use handover::sim::{EventKind, NoObserver, Report, Simulation, Termination};
@@ -31,26 +31,10 @@ fn coasting_changes_no_outcome_event_or_object_pose() {
         assert!(coasted.stats.coast_steps > 0, "{name}");
         assert!(coasted.stats.steps < apart.stats.steps, "{name}");
         assert!(coasted.stats.max_constraint_violation <= 1e-12, "{name}");
-        let (a, c) = (&trace_apart.instants, &trace_coasted.instants);
-        assert_eq!(a.len(), c.len());
-        for ((ta, pa, qa, ea), (tc, pc, qc, ec)) in a.iter().zip(c) {
-            assert_eq!(ta, tc);
-            assert!((pa[0] - pc[0]).abs() <= 1e-7, "{name}: x at {ta}");
-            assert!((pa[1] - pc[1]).abs() <= 1e-7, "{name}: y at {ta}");
-            assert!((pa[2] - pc[2]).abs() <= 1e-6, "{name}: theta at {ta}");
-            // The opened giver's fingers are integrated to the same tolerance either way (and
-            // fall asleep at step ends a few milliseconds apart, at rates below 1e-5 rad/s).
-            for k in 0..12 {
-                assert!((qa[k] - qc[k]).abs() <= 1e-6, "{name}: joint {k} at {ta}");
-            }
-            // The actuators' work, the friction loss and the damping loss.
-            for k in 0..3 {
-                assert!(
-                    (ea[k] - ec[k]).abs() <= 1e-8,
-                    "{name}: quadrature {k} at {ta}"
-                );
-            }
-        }
+        assert_eq!(trace_apart.instants.len(), trace_coasted.instants.len());
+        // The opened giver's fingers are integrated to the same tolerance either way (and fall
+        // asleep at step ends a few milliseconds apart, at rates below 1e-5 rad/s).
+        close_instants(&name, &trace_apart, &trace_coasted);
     }
 }
 

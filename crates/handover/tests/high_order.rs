@@ -5,7 +5,7 @@
 //! force angle, located within its step, against a fine sampling of the trajectory.
 
 mod common;
-use common::observers::{traced, Trace};
+use common::observers::{close_instants, traced, Trace};
 use common::{preset, same_physical_events};
 use handover::scenario::Scenario;
 use handover::sim::{NoObserver, Report, Termination};
@@ -52,21 +52,7 @@ fn the_high_order_pair_changes_no_outcome_event_or_object_pose() {
             assert_eq!(f.len(), h.len(), "{name}");
         }
         assert!(f.len().abs_diff(h.len()) <= 20, "{name}");
-        for ((tf, pf, qf, ef), (th, ph, qh, eh)) in f.iter().zip(h) {
-            assert_eq!(tf, th);
-            assert!((pf[0] - ph[0]).abs() <= 1e-7, "{name}: x at {tf}");
-            assert!((pf[1] - ph[1]).abs() <= 1e-7, "{name}: y at {tf}");
-            assert!((pf[2] - ph[2]).abs() <= 1e-6, "{name}: theta at {tf}");
-            for k in 0..12 {
-                assert!((qf[k] - qh[k]).abs() <= 1e-6, "{name}: joint {k} at {tf}");
-            }
-            for k in 0..3 {
-                assert!(
-                    (ef[k] - eh[k]).abs() <= 1e-8,
-                    "{name}: quadrature {k} at {tf}"
-                );
-            }
-        }
+        close_instants(&name, &trace_five, &trace_high);
     }
 }
 

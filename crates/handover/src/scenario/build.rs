@@ -102,6 +102,7 @@ impl From<&Scenario> for Options {
             velocity_tolerance: s.velocity_tolerance,
             max_step: s.max_step,
             high_order: s.high_order,
+            extended_stability: s.extended_stability,
             event_tolerance: s.event_tolerance,
             end_time: sc.timeline.end,
             record_interval: Some(s.record_interval),

@@ -387,6 +387,10 @@ pub struct SimulationSpec {
     /// Whether the stepper takes the Dormand–Prince 8(5,3) pair where accuracy bounds its
     /// steps below half of `max_step` (the 5(4) pair elsewhere, and everywhere when false).
     pub high_order: bool,
+    /// Whether the stepper takes the seven-stage 5(4) pair of extended stability, with steps up
+    /// to twice `max_step`, where `max_step` and not accuracy bounds the Dormand–Prince 5(4)
+    /// pair's steps (a grasp held at rest); when false, the Dormand–Prince pairs alone.
+    pub extended_stability: bool,
     /// Event location tolerance [s].
     pub event_tolerance: f64,
     /// Recording interval [s].
@@ -529,6 +533,7 @@ impl Default for SimulationSpec {
             velocity_tolerance: o.velocity_tolerance,
             max_step: o.max_step,
             high_order: o.high_order,
+            extended_stability: o.extended_stability,
             event_tolerance: o.event_tolerance,
             record_interval: 1e-3,
             settle_speed: o.settle_speed,

@@ -12,7 +12,9 @@ use super::{publish, Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, vector_field_into, vector_of, Vector, N};
 use crate::contact::{GuardInputs, GuardValues};
 use crate::dynamics::{DynamicsError, Frames};
-use crate::integrate::{dop853_dense_into, dop853_step_into, dopri5_step_into, Method, Step};
+use crate::integrate::{
+    dop853_dense_into, dop853_step_into, dopri5_step_into, extended54_step_into, Method, Step,
+};
 use crate::model::FINGERS;
 
 /// Size of the first step of a segment, and the most a step may be after the vector field
@@ -27,6 +29,18 @@ const HIGH_ORDER_BELOW: f64 = 0.5;
 /// The first 8(5,3) step is this multiple of the 5(4) pair's proposal (about what the higher
 /// order allows at the same tolerance where accuracy bounds the step).
 const HIGH_ORDER_GAIN: f64 = 3.0;
+
+/// The 5(4) pair hands the stepping over to the pair of extended stability after an accepted
+/// step of `max_step` whose scaled error is below this: `max_step` (and, in a held grasp, the
+/// stability of its stiff damped modes) bounds the step, not accuracy, by a margin that leaves
+/// room for the other pair's larger error constants.
+const EXTENDED_BELOW_ERROR: f64 = 0.1;
+
+/// The steps of the pair of extended stability are at most this multiple of `max_step`. Where
+/// the 5(4) pair is stable at `max_step`, every real eigenvalue of the closed loop's Jacobian
+/// has h |λ| ≤ 3.31 there, so that the other pair, stable to 8.75, is stable at up to 2.6 times
+/// that step; this leaves a margin of a third.
+const EXTENDED_STEP: f64 = 2.0;
 
 /// An accepted step.
 #[derive(Debug, Clone, Copy)]
@@ -84,6 +98,7 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
         guards,
         next_record: None,
         coasting,
+        previous: None,
     });
     Ok(())
 }
@@ -103,7 +118,9 @@ pub(super) fn attempt(
     acc: &mut Accepted,
 ) -> Result<bool, SimError> {
     let t = sim.data.state.time;
-    let mut size = stepper(sim).step_size.min(sim.options.max_step);
+    let mut size = stepper(sim)
+        .step_size
+        .min(largest_step(sim, stepper(sim).method));
     let mut lands = t + size >= bound - 1e-13;
     if lands {
         size = bound - t;
@@ -130,6 +147,10 @@ pub(super) fn attempt(
         }
         if let Some(s) = sim.data.stepper.as_mut() {
             s.step_size = h;
+            // The accuracy, not the stability, bounded that step: the 5(4) pair tries again.
+            if method == Method::Extended54 {
+                s.method = Method::DormandPrince54;
+            }
         }
         return Ok(false);
     }
@@ -138,6 +159,15 @@ pub(super) fn attempt(
     acc.size = size;
     acc.lands = lands;
     Ok(true)
+}
+
+/// The largest step `method` takes: `max_step`, or [`EXTENDED_STEP`] times it for the pair of
+/// extended stability [s].
+fn largest_step(sim: &Simulation, method: Method) -> f64 {
+    match method {
+        Method::Extended54 => EXTENDED_STEP * sim.options.max_step,
+        _ => sim.options.max_step,
+    }
 }
 
 /// One step of size h by `method` from the current state (y and ẏ from the stepper), written
@@ -199,6 +229,10 @@ fn take_step(
     let stepped = match method {
         Method::DormandPrince54 => dopri5_step_into(&mut f, t, y, dy, h, &tolerance, out),
         Method::Dop853 => dop853_step_into(&mut f, t, y, dy, h, &tolerance, stages, out),
+        Method::Extended54 => {
+            let previous = st.previous.as_ref().map(|(t, y, dy)| (*t, y, dy));
+            extended54_step_into(&mut f, t, y, dy, h, previous, &tolerance, out)
+        }
     };
     sim.workspace.closed_loop.evaluation.release_inertia_terms();
     stepped?;
@@ -347,7 +381,26 @@ pub(super) fn restart(
             {
                 (HIGH_ORDER_GAIN * next, Method::Dop853)
             }
+            // A step of the largest size met the tolerance by a margin (the largest step, not
+            // the error, bounds the stepping), and none of the next two steps of the other pair
+            // would be cut short by a time event.
+            Method::DormandPrince54
+                if sim.options.extended_stability
+                    && !acc.lands
+                    && acc.size >= max_step
+                    && acc.step.error < EXTENDED_BELOW_ERROR
+                    && super::time_events::next(sim) - sim.data.state.time
+                        >= 2.0 * EXTENDED_STEP * max_step =>
+            {
+                (EXTENDED_STEP * max_step, Method::Extended54)
+            }
             Method::DormandPrince54 => (next, Method::DormandPrince54),
+            // The pair of extended stability goes on while its steps reach their largest; when
+            // the error bounds them, or a step lands on a time event, the 5(4) pair takes over.
+            Method::Extended54 if next < EXTENDED_STEP * max_step || acc.lands => {
+                (next.min(max_step), Method::DormandPrince54)
+            }
+            Method::Extended54 => (EXTENDED_STEP * max_step, Method::Extended54),
         }
     };
     let coasted = stepper(sim).coasting;
@@ -379,6 +432,12 @@ pub(super) fn restart(
         coast.step_size = coast.step_size.min(RESTART_STEP);
     }
     guards.accept_resolved();
+    // The step's start, on the solution the next step continues (none after a change of the
+    // vector field).
+    let previous = (!changed).then(|| {
+        let st = stepper(sim);
+        (acc.step.t0, st.y, st.dy)
+    });
     sim.data.stepper = Some(Stepper {
         step_size,
         method,
@@ -387,6 +446,7 @@ pub(super) fn restart(
         guards,
         next_record,
         coasting,
+        previous,
     });
     Ok(())
 }

@@ -19,6 +19,10 @@ pub struct Options {
     /// bounds them below half of `max_step` (elsewhere, and always when false, by the 5(4)
     /// pair); see [`super::integrate`].
     pub high_order: bool,
+    /// Whether the stepper takes the seven-stage 5(4) pair of extended stability, with steps up
+    /// to twice `max_step`, where `max_step` and not accuracy bounds the Dormand–Prince 5(4)
+    /// pair's steps (see [`super::integrate`]); when false, the Dormand–Prince pairs alone.
+    pub extended_stability: bool,
     /// Width of the bracket within which events are located [s].
     pub event_tolerance: f64,
     /// End of the simulation [s].
@@ -87,6 +91,7 @@ impl Default for Options {
             velocity_tolerance: 1e-8,
             max_step: 0.016,
             high_order: true,
+            extended_stability: true,
             event_tolerance: 1e-10,
             end_time: 12.0,
             record_interval: Some(1e-3),

@@ -44,6 +44,10 @@ pub struct Stepper {
     /// The hand that coasts in the next step, if any, and which of its fingers do (an asleep
     /// one does not).
     pub coasting: Option<(crate::model::Hand, [bool; 2])>,
+    /// The start of the last step (its instant, y and ẏ) when the vector field did not change
+    /// at its end: the next step's solution goes on from it, and the pair of extended stability
+    /// interpolates its dense output through it as well.
+    pub previous: Option<(f64, Vector, Vector)>,
 }
 
 /// Every mutable variable of a run.

@@ -160,3 +160,24 @@ pub fn traced(
     let report = sim.run(&mut trace);
     (report, trace)
 }
+
+/// Asserts that the instants two runs of `name` recorded (up to the shorter's end) fall at the
+/// same times, with the object pose within 1e-7 m and 1e-6 rad, every joint angle within 1e-6
+/// rad and the energy quadratures (actuators' work, friction and damping losses) within 1e-8 J.
+pub fn close_instants(name: &str, a: &Trace, b: &Trace) {
+    for ((ta, pa, qa, ea), (tb, pb, qb, eb)) in a.instants.iter().zip(&b.instants) {
+        assert_eq!(ta, tb);
+        assert!((pa[0] - pb[0]).abs() <= 1e-7, "{name}: x at {ta}");
+        assert!((pa[1] - pb[1]).abs() <= 1e-7, "{name}: y at {ta}");
+        assert!((pa[2] - pb[2]).abs() <= 1e-6, "{name}: theta at {ta}");
+        for k in 0..12 {
+            assert!((qa[k] - qb[k]).abs() <= 1e-6, "{name}: joint {k} at {ta}");
+        }
+        for k in 0..3 {
+            assert!(
+                (ea[k] - eb[k]).abs() <= 1e-8,
+                "{name}: quadrature {k} at {ta}"
+            );
+        }
+    }
+}
