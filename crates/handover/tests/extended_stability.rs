@@ -42,15 +42,13 @@ fn the_extended_pair_changes_no_outcome_event_or_object_pose() {
                 (a, b) => assert_eq!(a, b, "{name}: finger {i}"),
             }
         }
-        // Where a grasp is held the longer steps take fewer evaluations.
-        if name != "weak-giver-initiated" {
-            assert!(
-                extended.stats.evaluations < plain.stats.evaluations,
-                "{name}: {} and {} evaluations",
-                extended.stats.evaluations,
-                plain.stats.evaluations
-            );
-        }
+        // Every one holds a grasp for a while: the longer steps take fewer evaluations.
+        assert!(
+            extended.stats.evaluations < plain.stats.evaluations,
+            "{name}: {} and {} evaluations",
+            extended.stats.evaluations,
+            plain.stats.evaluations
+        );
         let (p, e) = (&trace_plain.instants, &trace_extended.instants);
         if plain.termination == Termination::EndTime {
             assert_eq!(p.len(), e.len(), "{name}");
