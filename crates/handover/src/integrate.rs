@@ -902,7 +902,7 @@ mod tests {
         assert!(estimates[0] > estimates[1] * 100.0, "{estimates:?}");
     }
 
-    /// A stage that is not finite makes either pair's error infinite: the step is rejected, never
+    /// A stage that is not finite makes each pair's error infinite: the step is rejected, never
     /// accepted with a NaN state.
     #[test]
     fn a_non_finite_stage_rejects_the_step() {

@@ -1,4 +1,4 @@
-//! The two Runge–Kutta pairs (`simulation.high_order`): runs that take the Dormand–Prince 8(5,3)
+//! The two Dormand–Prince pairs (`simulation.high_order`): runs that take the Dormand–Prince 8(5,3)
 //! pair where accuracy bounds the step, compared with runs by the 5(4) pair alone (outcome, phase,
 //! contact and impact event times, the object pose, the joint angles and the energy quadratures
 //! along the trajectory, the constraint violation, the largest force angles); and the largest
