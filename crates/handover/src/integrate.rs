@@ -333,6 +333,20 @@ const EXTENDED_A: [[f64; EXTENDED_STAGES]; EXTENDED_STAGES] = [
         0.0,
     ],
 ];
+/// The nodes c_i, the rows' sums (summed in order from zero, as an iterator's `sum` would).
+const EXTENDED_C: [f64; EXTENDED_STAGES] = {
+    let mut c = [0.0; EXTENDED_STAGES];
+    let mut i = 0;
+    while i < EXTENDED_STAGES {
+        let mut j = 0;
+        while j < EXTENDED_STAGES {
+            c[i] += EXTENDED_A[i][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    c
+};
 /// The 5th-order weights.
 const EXTENDED_B: [f64; EXTENDED_STAGES] = [
     0.06430855701813418,
@@ -389,8 +403,7 @@ pub fn extended54_step_into<const N: usize, E>(
             }
             y[j] = y0[j] + sum * h;
         }
-        let c: f64 = a.iter().sum();
-        f(t0 + c * h, &y, &mut k[i])?;
+        f(t0 + EXTENDED_C[i] * h, &y, &mut k[i])?;
     }
     for j in 0..N {
         let mut sum = 0.0;

@@ -432,9 +432,9 @@ pub(super) fn restart(
         coast.step_size = coast.step_size.min(RESTART_STEP);
     }
     guards.accept_resolved();
-    // The step's start, on the solution the next step continues (none after a change of the
-    // vector field).
-    let previous = (!changed).then(|| {
+    // The step's start, on the solution the next step continues, for the pair of extended
+    // stability's dense output (none after a change of the vector field).
+    let previous = (!changed && method == Method::Extended54).then(|| {
         let st = stepper(sim);
         (acc.step.t0, st.y, st.dy)
     });

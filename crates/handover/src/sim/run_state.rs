@@ -44,9 +44,9 @@ pub struct Stepper {
     /// The hand that coasts in the next step, if any, and which of its fingers do (an asleep
     /// one does not).
     pub coasting: Option<(crate::model::Hand, [bool; 2])>,
-    /// The start of the last step (its instant, y and ẏ) when the vector field did not change
-    /// at its end: the next step's solution goes on from it, and the pair of extended stability
-    /// interpolates its dense output through it as well.
+    /// The start of the last step (its instant, y and ẏ) when the next step is by the pair of
+    /// extended stability and the vector field did not change at the last step's end: the next
+    /// step's solution goes on from it, and that pair interpolates its dense output through it.
     pub previous: Option<(f64, Vector, Vector)>,
 }
 
