@@ -1059,4 +1059,32 @@ mod tests {
         assert!(growth(-8.8, true) > 1.0);
         assert!(growth(-3.3, false) <= 1.0 && growth(-3.35, false) > 1.0);
     }
+
+    /// The 8(5,3) pair's step on ẏ = λ y multiplies y by |R(h λ)| ≤ 1 up to h |λ| = 6.39 and
+    /// beyond 1 at 6.4: the bound from which its largest step in a run is set (1.5 times
+    /// `max_step`, where the 5(4) pair, stable to 3.31, is stable at `max_step`).
+    #[test]
+    fn dop853_is_stable_on_the_real_axis_to_six_point_three_nine() {
+        let tol = Tolerance {
+            relative: 0.0,
+            absolute: Vector1::repeat(1.0),
+        };
+        let mut stages = Dop853Stages::zeroed();
+        let mut growth = |hl: f64| {
+            let mut f = |_t: f64, y: &Vector1<f64>, dy: &mut Vector1<f64>| -> Result<(), ()> {
+                *dy = y * hl;
+                Ok(())
+            };
+            let (y0, dy0) = (Vector1::new(1.0), Vector1::new(hl));
+            let mut s = Step::zeroed();
+            dop853_step_into(&mut f, 0.0, &y0, &dy0, 1.0, &tol, &mut stages, &mut s).unwrap();
+            s.y1[0].abs()
+        };
+        for k in 1..=639 {
+            let z = -(k as f64) / 100.0;
+            let r = growth(z);
+            assert!(r <= 1.0, "|R({z})| = {r}");
+        }
+        assert!(growth(-6.4) > 1.0);
+    }
 }

@@ -7,7 +7,7 @@ use super::coast;
 use super::event::SimError;
 use super::locate::StepEnd;
 use super::project::Projection;
-use super::run_state::Stepper;
+use super::run_state::{Stepper, Switching};
 use super::{publish, Observer, Simulation};
 use crate::closed_loop::{quadrature_of, state_at, vector_field_into, vector_of, Vector, N};
 use crate::contact::{GuardInputs, GuardValues};
@@ -29,6 +29,12 @@ const HIGH_ORDER_BELOW: f64 = 0.5;
 /// The first 8(5,3) step is this multiple of the 5(4) pair's proposal (about what the higher
 /// order allows at the same tolerance where accuracy bounds the step).
 const HIGH_ORDER_GAIN: f64 = 3.0;
+
+/// The steps of the 8(5,3) pair are at most this multiple of `max_step`. Where the 5(4) pair is
+/// stable at `max_step`, every real eigenvalue of the closed loop's Jacobian has h |λ| ≤ 3.31
+/// there, so that the 8(5,3) pair, stable on the negative real axis to 6.39, is stable at up to
+/// 1.93 times that step; this leaves a margin of 29 %.
+const HIGH_ORDER_STEP: f64 = 1.5;
 
 /// The 5(4) pair hands the stepping over to the pair of extended stability after an accepted
 /// step of `max_step` whose scaled error is below this: `max_step` (and, in a held grasp, the
@@ -99,6 +105,7 @@ pub(super) fn start(sim: &mut Simulation) -> Result<(), SimError> {
         next_record: None,
         coasting,
         previous: None,
+        switching: Switching::default(),
     });
     Ok(())
 }
@@ -161,12 +168,13 @@ pub(super) fn attempt(
     Ok(true)
 }
 
-/// The largest step `method` takes: `max_step`, or [`EXTENDED_STEP`] times it for the pair of
-/// extended stability [s].
+/// The largest step `method` takes: `max_step` for the 5(4) pair, [`HIGH_ORDER_STEP`] times it
+/// for the 8(5,3) pair and [`EXTENDED_STEP`] times it for the pair of extended stability [s].
 fn largest_step(sim: &Simulation, method: Method) -> f64 {
     match method {
         Method::Extended54 => EXTENDED_STEP * sim.options.max_step,
-        _ => sim.options.max_step,
+        Method::Dop853 => HIGH_ORDER_STEP * sim.options.max_step,
+        Method::DormandPrince54 => sim.options.max_step,
     }
 }
 
@@ -356,20 +364,27 @@ pub(super) fn restart(
     };
     // The vector field changed: restart the stepper small, by the 5(4) pair.
     let max_step = sim.options.max_step;
+    let mut switching = stepper(sim).switching;
     let (step_size, method) = if changed {
+        switching = Switching::default();
         (step_size.min(RESTART_STEP), Method::DormandPrince54)
     } else {
         let factor = acc.method.step_factor(acc.step.error);
         let next = acc.size * factor;
         match acc.method {
-            // The 8(5,3) pair reaches the largest step, or its step was cut short to land on a
-            // time event: the 5(4) pair takes over, at about the size its lower order allows.
-            Method::Dop853 if next >= max_step || acc.lands => {
-                (next / HIGH_ORDER_GAIN, Method::DormandPrince54)
+            // The 8(5,3) pair's step was cut short to land on a time event, or its steps reach
+            // their largest (and it has gone on there for as long as `switching` asks): the
+            // 5(4) pair takes over, at about the size its lower order allows.
+            Method::Dop853 => {
+                let largest = next >= largest_step(sim, Method::Dop853);
+                if acc.lands || largest && switching.hands_over() {
+                    (next / HIGH_ORDER_GAIN, Method::DormandPrince54)
+                } else {
+                    (next, Method::Dop853)
+                }
             }
-            Method::Dop853 => (next, Method::Dop853),
             // The error, not the growth bound (5) or a time event, set the next step, well below
-            // the largest, and no time event comes within the 8(5,3) step (a sampled hand's
+            // `max_step`, and no time event comes within the 8(5,3) step (a sampled hand's
             // control instants keep the 5(4) pair).
             Method::DormandPrince54
                 if sim.options.high_order
@@ -379,6 +394,7 @@ pub(super) fn restart(
                     && super::time_events::next(sim) - sim.data.state.time
                         >= HIGH_ORDER_GAIN * next =>
             {
+                switching.after_five_four(true);
                 (HIGH_ORDER_GAIN * next, Method::Dop853)
             }
             // A step of the largest size met the tolerance by a margin (the largest step, not
@@ -392,9 +408,13 @@ pub(super) fn restart(
                     && super::time_events::next(sim) - sim.data.state.time
                         >= 2.0 * EXTENDED_STEP * max_step =>
             {
+                switching.after_five_four(false);
                 (EXTENDED_STEP * max_step, Method::Extended54)
             }
-            Method::DormandPrince54 => (next, Method::DormandPrince54),
+            Method::DormandPrince54 => {
+                switching.after_five_four(false);
+                (next, Method::DormandPrince54)
+            }
             // The pair of extended stability goes on while its steps reach their largest; when
             // the error bounds them, or a step lands on a time event, the 5(4) pair takes over.
             Method::Extended54 if next < EXTENDED_STEP * max_step || acc.lands => {
@@ -447,6 +467,7 @@ pub(super) fn restart(
         next_record,
         coasting,
         previous,
+        switching,
     });
     Ok(())
 }

@@ -48,6 +48,60 @@ pub struct Stepper {
     /// extended stability and the vector field did not change at the last step's end: the next
     /// step's solution goes on from it, and that pair interpolates its dense output through it.
     pub previous: Option<(f64, Vector, Vector)>,
+    /// The hand-overs from the 8(5,3) pair at its largest step to the 5(4) pair so far.
+    pub switching: Switching,
+}
+
+/// What the stepper remembers of its hand-overs from the 8(5,3) pair, once that pair's steps
+/// reach their largest, to the 5(4) pair. Where the 5(4) pair's error bounds its first step
+/// there well below the largest (so that it hands the stepping straight back), the 8(5,3) pair
+/// goes on at its largest step for twice as many steps as before the last hand-over, up to
+/// [`HOLD_DOUBLINGS`] doublings, before it hands over again: the pairs do not alternate step by
+/// step, each of the 5(4) pair's steps after a rejected first one, where the 8(5,3) pair
+/// would have met the tolerance at the largest step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Switching {
+    /// Whether the last step was the 5(4) pair's first after a hand-over.
+    pub probing: bool,
+    /// Consecutive hand-overs after which the 5(4) pair handed the stepping straight back (at
+    /// most [`HOLD_DOUBLINGS`]).
+    pub failures: u32,
+    /// The 8(5,3) pair's steps at its largest since it last took the stepping over.
+    pub held: u32,
+}
+
+/// The most doublings of the 8(5,3) pair's steps at its largest between hand-overs: it goes on
+/// for at most 2⁴ − 1 = 15 steps before it hands over again.
+pub const HOLD_DOUBLINGS: u32 = 4;
+
+impl Switching {
+    /// Whether the 8(5,3) pair, its next step at its largest, hands over to the 5(4) pair now
+    /// (and counts the step when it does not).
+    pub fn hands_over(&mut self) -> bool {
+        if self.held + 1 < 1 << self.failures {
+            self.held += 1;
+            false
+        } else {
+            self.held = 0;
+            self.probing = true;
+            true
+        }
+    }
+
+    /// After an accepted step of the 5(4) pair: whether it hands the stepping back to the 8(5,3)
+    /// pair (`back`). Handing back at the first step after a hand-over counts as a failed one;
+    /// a step that does not hand back ends the sequence of failures.
+    pub fn after_five_four(&mut self, back: bool) {
+        let first = std::mem::take(&mut self.probing);
+        if !back {
+            self.failures = 0;
+        } else {
+            if first {
+                self.failures = (self.failures + 1).min(HOLD_DOUBLINGS);
+            }
+            self.held = 0;
+        }
+    }
 }
 
 /// Every mutable variable of a run.
@@ -200,5 +254,37 @@ impl RunState {
             let receiver = self.receiver.as_mut().map(|r| &mut r.strategy);
             note_phase(&mut self.giver, receiver, change, time);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Switching, HOLD_DOUBLINGS};
+
+    /// The 8(5,3) pair's steps at its largest before each hand-over, when every hand-over fails
+    /// (the 5(4) pair's first step hands straight back): 0, 1, 3, 7, then 15 at most; one
+    /// hand-over that holds starts the doubling again.
+    #[test]
+    fn failed_hand_overs_double_the_high_order_pairs_steps_at_its_largest() {
+        let mut s = Switching::default();
+        let mut held_before = Vec::new();
+        for _ in 0..7 {
+            let mut held = 0;
+            while !s.hands_over() {
+                held += 1;
+            }
+            held_before.push(held);
+            s.after_five_four(true);
+        }
+        assert_eq!(held_before, [0, 1, 3, 7, 15, 15, 15]);
+        assert_eq!(s.failures, HOLD_DOUBLINGS);
+        // A 5(4) step that hands back without a hand-over before it is no failure of one.
+        s.after_five_four(true);
+        assert_eq!(s.failures, HOLD_DOUBLINGS);
+        // The 5(4) pair goes on after a hand-over: the next one comes at once.
+        while !s.hands_over() {}
+        s.after_five_four(false);
+        assert_eq!(s, Switching::default());
+        assert!(s.hands_over());
     }
 }
