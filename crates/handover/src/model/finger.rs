@@ -648,9 +648,256 @@ fn dynamics_from(
     }
 }
 
+/// Four lanes, one per finger: the layout in which [`evaluate_four_near`] computes.
+type Lanes = [f64; 4];
+
+/// The four lanes `f(0)`, …, `f(3)`.
+#[inline(always)]
+fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
+    [f(0), f(1), f(2), f(3)]
+}
+
+/// [`Finger::evaluate_near_with`] of four fingers at once, their link directions rotated from
+/// `references` ([`Directions::Near`]): every quantity is computed lane by lane, one lane per
+/// finger, by the operations of the finger-by-finger evaluation in the same order, so that the
+/// compiler can take the four fingers' arithmetic in one vector instruction and the values are
+/// the same to the bit (a test holds them to it). Only the fingers of `write` are written.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn evaluate_four_near(
+    fingers: &[Finger; 4],
+    terms: &[InertiaTerms; 4],
+    q: &[Vector3<f64>; 4],
+    qd: &[Vector3<f64>; 4],
+    gravity: f64,
+    references: &[LinkDirections; 4],
+    write: &[bool; 4],
+    kinematics: &mut [FingerKinematics; 4],
+    dynamics: &mut [FingerDynamics; 4],
+) {
+    // Absolute link angles and rates, as `absolute`.
+    let a: [Lanes; JOINTS] = [
+        lanes(|l| q[l][0]),
+        lanes(|l| q[l][0] + q[l][1]),
+        lanes(|l| q[l][0] + q[l][1] + q[l][2]),
+    ];
+    let ad: [Lanes; JOINTS] = [
+        lanes(|l| qd[l][0]),
+        lanes(|l| qd[l][0] + qd[l][1]),
+        lanes(|l| qd[l][0] + qd[l][1] + qd[l][2]),
+    ];
+    // The link directions, as `rotated`: by the series in every lane, then afresh in the lanes
+    // beyond NEAR_ANGLE (of the fingers to be written: a locked finger's reference may be far).
+    let mut ux = [[0.0; 4]; JOINTS];
+    let mut uy = [[0.0; 4]; JOINTS];
+    for j in 0..JOINTS {
+        let d = lanes(|l| a[j][l] - references[l].angles[j]);
+        for l in 0..4 {
+            let (s, cm1) = small_sin_cosm1(d[l]);
+            let r = &references[l].dirs[j];
+            ux[j][l] = r.x + (cm1 * r.x - s * r.y);
+            uy[j][l] = r.y + (cm1 * r.y + s * r.x);
+        }
+        for l in 0..4 {
+            if write[l] && d[l].abs() > NEAR_ANGLE {
+                let u = dir(a[j][l]);
+                ux[j][l] = u.x;
+                uy[j][l] = u.y;
+            }
+        }
+    }
+    // The tip Jacobian's columns, as `jacobian_with`; the tip and J̇_v q̇, as `kinematics_with`.
+    let mut jx = [[0.0; 4]; JOINTS];
+    let mut jy = [[0.0; 4]; JOINTS];
+    let (mut accx, mut accy) = ([0.0; 4], [0.0; 4]);
+    for j in (0..JOINTS).rev() {
+        for l in 0..4 {
+            let length = fingers[l].links[j].length;
+            accx[l] += length * -uy[j][l];
+            accy[l] += length * ux[j][l];
+        }
+        jx[j] = accx;
+        jy[j] = accy;
+    }
+    let mut tipx = lanes(|l| fingers[l].base.x);
+    let mut tipy = lanes(|l| fingers[l].base.y);
+    let (mut biasx, mut biasy) = ([0.0; 4], [0.0; 4]);
+    for j in 0..JOINTS {
+        for l in 0..4 {
+            let length = fingers[l].links[j].length;
+            tipx[l] += length * ux[j][l];
+            tipy[l] += length * uy[j][l];
+            let k = length * ad[j][l] * ad[j][l];
+            biasx[l] -= k * ux[j][l];
+            biasy[l] -= k * uy[j][l];
+        }
+    }
+    // M(q), C(q, q̇) q̇ and g(q), as `dynamics_from` and `gravity_from`.
+    let dot = |a: usize, b: usize| lanes(|l| ux[a][l] * ux[b][l] + uy[a][l] * uy[b][l]);
+    let cross = |a: usize, b: usize| lanes(|l| ux[a][l] * uy[b][l] - uy[a][l] * ux[b][l]);
+    let (c01, c02, c12) = (dot(0, 1), dot(0, 2), dot(1, 2));
+    let (s01, s02, s12) = (cross(0, 1), cross(0, 2), cross(1, 2));
+    let mut mass = [[0.0; 4]; 6];
+    let mut coriolis = [[0.0; 4]; JOINTS];
+    let mut weight = [[0.0; 4]; JOINTS];
+    for l in 0..4 {
+        let t = &terms[l];
+        let [a0, a1, a2] = t.diagonal;
+        let [b01, b02, b12] = t.coupling;
+        let (k01, k02, k12) = (b01 * c01[l], b02 * c02[l], b12 * c12[l]);
+        let m22 = a2;
+        let m12 = a2 + k12;
+        let m11 = a1 + 2.0 * k12;
+        let m02 = m12 + k02;
+        let m01 = m11 + k01 + k02;
+        let m00 = a0 + 2.0 * (k01 + k02 + k12);
+        for (k, m) in [m00, m01, m02, m11, m12, m22].into_iter().enumerate() {
+            mass[k][l] = m;
+        }
+        let w = [
+            ad[0][l] * ad[0][l],
+            ad[1][l] * ad[1][l],
+            ad[2][l] * ad[2][l],
+        ];
+        let (t01, t02, t12) = (b01 * s01[l], b02 * s02[l], b12 * s12[l]);
+        coriolis[0][l] = -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1]));
+        coriolis[1][l] = (t01 + t02) * w[0] - t12 * (w[2] - w[1]);
+        coriolis[2][l] = t02 * w[0] + t12 * w[1];
+        let g = &t.gravity_moments;
+        let g2 = g[2] * ux[2][l];
+        let g1 = g[1] * ux[1][l] + g2;
+        let g0 = g[0] * ux[0][l] + g1;
+        weight[0][l] = gravity * g0;
+        weight[1][l] = gravity * g1;
+        weight[2][l] = gravity * g2;
+    }
+    for l in 0..4 {
+        if !write[l] {
+            continue;
+        }
+        let jacobian = Matrix2x3::new(
+            jx[0][l], jx[1][l], jx[2][l], //
+            jy[0][l], jy[1][l], jy[2][l],
+        );
+        kinematics[l] = FingerKinematics {
+            tip: Vector2::new(tipx[l], tipy[l]),
+            orientation: Finger::orientation(&q[l]),
+            jacobian,
+            tip_velocity: jacobian * qd[l],
+            angular_velocity: ad[2][l],
+            tip_bias: Vector2::new(biasx[l], biasy[l]),
+        };
+        let [m00, m01, m02, m11, m12, m22] = [0, 1, 2, 3, 4, 5].map(|k| mass[k][l]);
+        dynamics[l] = FingerDynamics {
+            mass: Matrix3::new(
+                m00, m01, m02, //
+                m01, m11, m12, //
+                m02, m12, m22,
+            ),
+            coriolis: Vector3::new(coriolis[0][l], coriolis[1][l], coriolis[2][l]),
+            gravity: Vector3::new(weight[0][l], weight[1][l], weight[2][l]),
+        };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::{dir, rotated, sin_cos, NEAR_ANGLE};
+    use super::{
+        evaluate_four_near, Directions, Finger, FingerDynamics, FingerKinematics, Link,
+        LinkDirections,
+    };
+    use nalgebra::{Vector2, Vector3};
+
+    /// The four-lane evaluation gives each finger's kinematics and dynamics to the bit of the
+    /// finger-by-finger one, its directions rotated from references near and beyond
+    /// [`NEAR_ANGLE`] (some lanes then evaluated afresh), rates zero or not, and leaves the
+    /// fingers it is not to write as they were.
+    #[test]
+    fn the_four_lane_evaluation_is_the_finger_by_finger_one_to_the_bit() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for trial in 0..2_000 {
+            let fingers: [Finger; 4] = std::array::from_fn(|_| Finger {
+                base: Vector2::new(0.1 * next() - 0.05, 0.1 * next() - 0.05),
+                links: std::array::from_fn(|_| Link {
+                    length: 0.02 + 0.04 * next(),
+                    mass: 0.01 + 0.05 * next(),
+                    com_offset: 0.01 + 0.02 * next(),
+                    inertia: 1e-6 + 1e-5 * next(),
+                }),
+                tip_radius: 0.01,
+            });
+            let q: [Vector3<f64>; 4] =
+                std::array::from_fn(|_| Vector3::from_fn(|_, _| 6.0 * next() - 3.0));
+            let qd: [Vector3<f64>; 4] = std::array::from_fn(|l| {
+                if trial % 5 == 0 && l == 1 {
+                    Vector3::zeros()
+                } else {
+                    Vector3::from_fn(|_, _| 4.0 * next() - 2.0)
+                }
+            });
+            let references: [LinkDirections; 4] = std::array::from_fn(|l| {
+                let a = [q[l][0], q[l][0] + q[l][1], q[l][0] + q[l][1] + q[l][2]];
+                let angles = a.map(|a| a + 0.2 * next() - 0.1);
+                LinkDirections {
+                    angles,
+                    dirs: angles.map(dir),
+                }
+            });
+            let terms = fingers.map(|f| f.inertia_terms());
+            let write = [true, trial % 3 != 0, true, trial % 2 == 0];
+            let mut kinematics = [FingerKinematics::zeroed(); 4];
+            let mut dynamics = [FingerDynamics::zeroed(); 4];
+            evaluate_four_near(
+                &fingers,
+                &terms,
+                &q,
+                &qd,
+                9.81,
+                &references,
+                &write,
+                &mut kinematics,
+                &mut dynamics,
+            );
+            for l in 0..4 {
+                let (mut k, mut d) = (FingerKinematics::zeroed(), FingerDynamics::zeroed());
+                if write[l] {
+                    fingers[l].evaluate_near_with(
+                        &terms[l],
+                        &q[l],
+                        &qd[l],
+                        9.81,
+                        Directions::Near(&references[l]),
+                        &mut k,
+                        &mut d,
+                    );
+                }
+                let bits = |k: &FingerKinematics, d: &FingerDynamics| {
+                    let mut v = vec![k.orientation, k.angular_velocity];
+                    v.extend(k.tip.iter().chain(k.jacobian.iter()));
+                    v.extend(k.tip_velocity.iter().chain(k.tip_bias.iter()));
+                    v.extend(
+                        d.mass
+                            .iter()
+                            .chain(d.coriolis.iter())
+                            .chain(d.gravity.iter()),
+                    );
+                    v.into_iter().map(f64::to_bits).collect::<Vec<_>>()
+                };
+                assert_eq!(
+                    bits(&kinematics[l], &dynamics[l]),
+                    bits(&k, &d),
+                    "trial {trial}, finger {l}"
+                );
+            }
+        }
+    }
 
     /// Distance in units of the last place between two finite doubles of the same sign.
     fn ulps(a: f64, b: f64) -> u64 {
