@@ -394,33 +394,42 @@ pub fn extended54_step_into<const N: usize, E>(
     let mut k = [SVector::<f64, N>::zeros(); EXTENDED_STAGES];
     k[0].copy_from(dy0);
     let mut y = SVector::<f64, N>::zeros();
+    // Each component's sum over the stages in stage order, the stages outermost so that the
+    // components are summed side by side.
+    let mut sum = SVector::<f64, N>::zeros();
     for i in 1..EXTENDED_STAGES {
         let a = &EXTENDED_A[i];
-        for j in 0..N {
-            let mut sum = 0.0;
-            for (m, km) in k.iter().enumerate().take(i) {
-                sum += km[j] * a[m];
+        sum.fill(0.0);
+        for (km, a) in k.iter().zip(a).take(i) {
+            for j in 0..N {
+                sum[j] += km[j] * a;
             }
-            y[j] = y0[j] + sum * h;
+        }
+        for j in 0..N {
+            y[j] = y0[j] + sum[j] * h;
         }
         f(t0 + EXTENDED_C[i] * h, &y, &mut k[i])?;
     }
-    for j in 0..N {
-        let mut sum = 0.0;
-        for (km, b) in k.iter().zip(EXTENDED_B) {
-            sum += km[j] * b;
+    sum.fill(0.0);
+    for (km, b) in k.iter().zip(EXTENDED_B) {
+        for j in 0..N {
+            sum[j] += km[j] * b;
         }
-        step.y1[j] = y0[j] + sum * h;
+    }
+    for j in 0..N {
+        step.y1[j] = y0[j] + sum[j] * h;
     }
     f(t0 + h, &step.y1, &mut step.dy1)?;
     let (y1, k_end) = (&step.y1, &step.dy1);
+    let mut err = k_end * EXTENDED_E[EXTENDED_STAGES];
+    for (km, e) in k.iter().zip(EXTENDED_E) {
+        for q in 0..N {
+            err[q] += km[q] * e;
+        }
+    }
     let mut sum = 0.0;
     for q in 0..N {
-        let mut err = k_end[q] * EXTENDED_E[EXTENDED_STAGES];
-        for (km, e) in k.iter().zip(EXTENDED_E) {
-            err += km[q] * e;
-        }
-        let e = err * h / tol.scale(q, y0, y1);
+        let e = err[q] * h / tol.scale(q, y0, y1);
         sum += e * e;
     }
     let error = (sum / N as f64).sqrt();
