@@ -19,7 +19,7 @@
 //! Sign: f_i > 0 is compressive (the finger pushes the object along n_ci, eq. 5).
 
 use super::contact::{contact_frame_with, contact_rows_into, ContactFrame, Row};
-use crate::model::finger::{evaluate_four_near, InertiaTerms};
+use crate::model::finger::{evaluate_four_near, InertiaTerms, LinkLanes};
 use crate::model::{
     Directions, FingerDynamics, FingerKinematics, LinkDirections, Model, FINGERS, OBJECT,
 };
@@ -64,6 +64,8 @@ pub struct Evaluation {
     /// Each finger's link directions at its last evaluation with every frame
     /// ([`Frames::All`]), from which the inner stages ([`Frames::Touching`]) rotate theirs.
     link_reference: [LinkDirections; FINGERS],
+    /// The same, lane by lane (one lane per finger), as the inner stages read them.
+    link_lanes: LinkLanes,
     /// The object's angle θ_o [rad] at that evaluation and [cos θ_o, sin θ_o].
     object_reference: (f64, Vector2<f64>),
     /// The active constraint slots of the last solve, kept while the contact modes stay.
@@ -126,6 +128,7 @@ impl Evaluation {
             friction_power: 0.0,
             locked_at: [None; FINGERS],
             link_reference: [LinkDirections::zero(); FINGERS],
+            link_lanes: LinkLanes::of(&[LinkDirections::zero(); FINGERS]),
             object_reference: (0.0, Vector2::new(1.0, 0.0)),
             active: Kept(KeptSlots {
                 key: None,
@@ -318,6 +321,7 @@ fn stage_frames_into<const EXACT: bool>(
             sc,
         );
     }
+    e.link_lanes = LinkLanes::of(&e.link_reference);
 }
 
 /// [`stage_frames_into`] for an inner stage ([`Frames::Touching`]): the four fingers' kinematics
@@ -359,7 +363,7 @@ fn inner_stage_into(
             &q,
             &qd,
             model.gravity,
-            &e.link_reference,
+            &e.link_lanes,
             &write,
             &mut e.kinematics,
             &mut e.finger_dynamics,

@@ -18,6 +18,7 @@
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
+use wide::f64x4;
 
 /// Number of joints of a finger.
 pub const JOINTS: usize = 3;
@@ -152,13 +153,26 @@ pub const NEAR_ANGLE: f64 = 0.05;
 /// (sin δ, cos δ − 1) of a small angle δ (|δ| ≤ [`NEAR_ANGLE`]) by their Taylor series.
 #[inline(always)]
 fn small_sin_cosm1(d: f64) -> (f64, f64) {
+    small_sin_cosm1_of(d, |c| c)
+}
+
+/// [`small_sin_cosm1`] of a number or of four lanes at once (the same operations in each lane),
+/// the coefficients made by `c`.
+#[inline(always)]
+fn small_sin_cosm1_of<T>(d: T, c: impl Fn(f64) -> T) -> (T, T)
+where
+    T: Copy + std::ops::Mul<Output = T> + std::ops::Sub<Output = T> + std::ops::Neg<Output = T>,
+{
     let z = d * d;
+    let one = c(1.0);
     let s = d
-        * (1.0
-            - z * (1.0 / 6.0)
-                * (1.0 - z * (1.0 / 20.0) * (1.0 - z * (1.0 / 42.0) * (1.0 - z * (1.0 / 72.0)))));
-    let cm1 =
-        -z * 0.5 * (1.0 - z * (1.0 / 12.0) * (1.0 - z * (1.0 / 30.0) * (1.0 - z * (1.0 / 56.0))));
+        * (one
+            - z * c(1.0 / 6.0)
+                * (one
+                    - z * c(1.0 / 20.0) * (one - z * c(1.0 / 42.0) * (one - z * c(1.0 / 72.0)))));
+    let cm1 = -z
+        * c(0.5)
+        * (one - z * c(1.0 / 12.0) * (one - z * c(1.0 / 30.0) * (one - z * c(1.0 / 56.0))));
     (s, cm1)
 }
 
@@ -651,6 +665,29 @@ fn dynamics_from(
 /// Four lanes, one per finger: the layout in which [`evaluate_four_near`] computes.
 type Lanes = [f64; 4];
 
+/// Four fingers' [`LinkDirections`] lane by lane (one lane per finger), as
+/// [`evaluate_four_near`] reads them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkLanes {
+    /// α_j of each finger [rad].
+    pub angles: [Lanes; JOINTS],
+    /// cos α_j of each finger.
+    pub cos: [Lanes; JOINTS],
+    /// sin α_j of each finger.
+    pub sin: [Lanes; JOINTS],
+}
+
+impl LinkLanes {
+    /// The four fingers' directions, lane by lane.
+    pub fn of(directions: &[LinkDirections; 4]) -> Self {
+        LinkLanes {
+            angles: std::array::from_fn(|j| lanes(|l| directions[l].angles[j])),
+            cos: std::array::from_fn(|j| lanes(|l| directions[l].dirs[j].x)),
+            sin: std::array::from_fn(|j| lanes(|l| directions[l].dirs[j].y)),
+        }
+    }
+}
+
 /// The four lanes `f(0)`, …, `f(3)`.
 #[inline(always)]
 fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
@@ -670,107 +707,107 @@ pub fn evaluate_four_near(
     q: &[Vector3<f64>; 4],
     qd: &[Vector3<f64>; 4],
     gravity: f64,
-    references: &[LinkDirections; 4],
+    references: &LinkLanes,
     write: &[bool; 4],
     kinematics: &mut [FingerKinematics; 4],
     dynamics: &mut [FingerDynamics; 4],
 ) {
+    let x4 = |f: &dyn Fn(usize) -> f64| f64x4::from(lanes(f));
+    let splat = f64x4::splat;
     // Absolute link angles and rates, as `absolute`.
-    let a: [Lanes; JOINTS] = [
-        lanes(|l| q[l][0]),
-        lanes(|l| q[l][0] + q[l][1]),
-        lanes(|l| q[l][0] + q[l][1] + q[l][2]),
-    ];
-    let ad: [Lanes; JOINTS] = [
-        lanes(|l| qd[l][0]),
-        lanes(|l| qd[l][0] + qd[l][1]),
-        lanes(|l| qd[l][0] + qd[l][1] + qd[l][2]),
-    ];
+    let (q0, q1, q2) = (x4(&|l| q[l][0]), x4(&|l| q[l][1]), x4(&|l| q[l][2]));
+    let a = [q0, q0 + q1, q0 + q1 + q2];
+    let (r0, r1, r2) = (x4(&|l| qd[l][0]), x4(&|l| qd[l][1]), x4(&|l| qd[l][2]));
+    let ad = [r0, r0 + r1, r0 + r1 + r2];
     // The link directions, as `rotated`: by the series in every lane, then afresh in the lanes
     // beyond NEAR_ANGLE (of the fingers to be written: a locked finger's reference may be far).
-    let mut ux = [[0.0; 4]; JOINTS];
-    let mut uy = [[0.0; 4]; JOINTS];
+    let mut ux = [f64x4::ZERO; JOINTS];
+    let mut uy = [f64x4::ZERO; JOINTS];
     for j in 0..JOINTS {
-        let d = lanes(|l| a[j][l] - references[l].angles[j]);
-        for l in 0..4 {
-            let (s, cm1) = small_sin_cosm1(d[l]);
-            let r = &references[l].dirs[j];
-            ux[j][l] = r.x + (cm1 * r.x - s * r.y);
-            uy[j][l] = r.y + (cm1 * r.y + s * r.x);
-        }
-        for l in 0..4 {
-            if write[l] && d[l].abs() > NEAR_ANGLE {
-                let u = dir(a[j][l]);
-                ux[j][l] = u.x;
-                uy[j][l] = u.y;
+        let d = a[j] - f64x4::from(references.angles[j]);
+        let (s, cm1) = small_sin_cosm1_of(d, splat);
+        let (rx, ry) = (
+            f64x4::from(references.cos[j]),
+            f64x4::from(references.sin[j]),
+        );
+        ux[j] = rx + (cm1 * rx - s * ry);
+        uy[j] = ry + (cm1 * ry + s * rx);
+        let far = d.abs().simd_gt(splat(NEAR_ANGLE)).to_bitmask();
+        if far != 0 {
+            let (mut x, mut y) = (ux[j].to_array(), uy[j].to_array());
+            let angles = a[j].to_array();
+            for l in (0..4).filter(|&l| far & (1 << l) != 0 && write[l]) {
+                let u = dir(angles[l]);
+                (x[l], y[l]) = (u.x, u.y);
             }
+            (ux[j], uy[j]) = (f64x4::from(x), f64x4::from(y));
         }
     }
     // The tip Jacobian's columns, as `jacobian_with`; the tip and J̇_v q̇, as `kinematics_with`.
-    let mut jx = [[0.0; 4]; JOINTS];
-    let mut jy = [[0.0; 4]; JOINTS];
-    let (mut accx, mut accy) = ([0.0; 4], [0.0; 4]);
+    let length: [f64x4; JOINTS] = std::array::from_fn(|j| x4(&|l| fingers[l].links[j].length));
+    let mut jx = [f64x4::ZERO; JOINTS];
+    let mut jy = [f64x4::ZERO; JOINTS];
+    let (mut accx, mut accy) = (f64x4::ZERO, f64x4::ZERO);
     for j in (0..JOINTS).rev() {
-        for l in 0..4 {
-            let length = fingers[l].links[j].length;
-            accx[l] += length * -uy[j][l];
-            accy[l] += length * ux[j][l];
-        }
+        accx += length[j] * -uy[j];
+        accy += length[j] * ux[j];
         jx[j] = accx;
         jy[j] = accy;
     }
-    let mut tipx = lanes(|l| fingers[l].base.x);
-    let mut tipy = lanes(|l| fingers[l].base.y);
-    let (mut biasx, mut biasy) = ([0.0; 4], [0.0; 4]);
+    let mut tipx = x4(&|l| fingers[l].base.x);
+    let mut tipy = x4(&|l| fingers[l].base.y);
+    let (mut biasx, mut biasy) = (f64x4::ZERO, f64x4::ZERO);
     for j in 0..JOINTS {
-        for l in 0..4 {
-            let length = fingers[l].links[j].length;
-            tipx[l] += length * ux[j][l];
-            tipy[l] += length * uy[j][l];
-            let k = length * ad[j][l] * ad[j][l];
-            biasx[l] -= k * ux[j][l];
-            biasy[l] -= k * uy[j][l];
-        }
+        tipx += length[j] * ux[j];
+        tipy += length[j] * uy[j];
+        let k = length[j] * ad[j] * ad[j];
+        biasx -= k * ux[j];
+        biasy -= k * uy[j];
     }
     // M(q), C(q, q̇) q̇ and g(q), as `dynamics_from` and `gravity_from`.
-    let dot = |a: usize, b: usize| lanes(|l| ux[a][l] * ux[b][l] + uy[a][l] * uy[b][l]);
-    let cross = |a: usize, b: usize| lanes(|l| ux[a][l] * uy[b][l] - uy[a][l] * ux[b][l]);
+    let dot = |a: usize, b: usize| ux[a] * ux[b] + uy[a] * uy[b];
+    let cross = |a: usize, b: usize| ux[a] * uy[b] - uy[a] * ux[b];
     let (c01, c02, c12) = (dot(0, 1), dot(0, 2), dot(1, 2));
     let (s01, s02, s12) = (cross(0, 1), cross(0, 2), cross(1, 2));
-    let mut mass = [[0.0; 4]; 6];
-    let mut coriolis = [[0.0; 4]; JOINTS];
-    let mut weight = [[0.0; 4]; JOINTS];
-    for l in 0..4 {
-        let t = &terms[l];
-        let [a0, a1, a2] = t.diagonal;
-        let [b01, b02, b12] = t.coupling;
-        let (k01, k02, k12) = (b01 * c01[l], b02 * c02[l], b12 * c12[l]);
-        let m22 = a2;
-        let m12 = a2 + k12;
-        let m11 = a1 + 2.0 * k12;
-        let m02 = m12 + k02;
-        let m01 = m11 + k01 + k02;
-        let m00 = a0 + 2.0 * (k01 + k02 + k12);
-        for (k, m) in [m00, m01, m02, m11, m12, m22].into_iter().enumerate() {
-            mass[k][l] = m;
-        }
-        let w = [
-            ad[0][l] * ad[0][l],
-            ad[1][l] * ad[1][l],
-            ad[2][l] * ad[2][l],
-        ];
-        let (t01, t02, t12) = (b01 * s01[l], b02 * s02[l], b12 * s12[l]);
-        coriolis[0][l] = -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1]));
-        coriolis[1][l] = (t01 + t02) * w[0] - t12 * (w[2] - w[1]);
-        coriolis[2][l] = t02 * w[0] + t12 * w[1];
-        let g = &t.gravity_moments;
-        let g2 = g[2] * ux[2][l];
-        let g1 = g[1] * ux[1][l] + g2;
-        let g0 = g[0] * ux[0][l] + g1;
-        weight[0][l] = gravity * g0;
-        weight[1][l] = gravity * g1;
-        weight[2][l] = gravity * g2;
-    }
+    let diagonal: [f64x4; JOINTS] = std::array::from_fn(|j| x4(&|l| terms[l].diagonal[j]));
+    let coupling: [f64x4; 3] = std::array::from_fn(|j| x4(&|l| terms[l].coupling[j]));
+    let moments: [f64x4; JOINTS] = std::array::from_fn(|j| x4(&|l| terms[l].gravity_moments[j]));
+    let [a0, a1, a2] = diagonal;
+    let [b01, b02, b12] = coupling;
+    let (k01, k02, k12) = (b01 * c01, b02 * c02, b12 * c12);
+    let m22 = a2;
+    let m12 = a2 + k12;
+    let m11 = a1 + splat(2.0) * k12;
+    let m02 = m12 + k02;
+    let m01 = m11 + k01 + k02;
+    let m00 = a0 + splat(2.0) * (k01 + k02 + k12);
+    let w = [ad[0] * ad[0], ad[1] * ad[1], ad[2] * ad[2]];
+    let (t01, t02, t12) = (b01 * s01, b02 * s02, b12 * s12);
+    let coriolis = [
+        -(t01 * (w[1] - w[0]) + t02 * (w[2] - w[0]) + t12 * (w[2] - w[1])),
+        (t01 + t02) * w[0] - t12 * (w[2] - w[1]),
+        t02 * w[0] + t12 * w[1],
+    ];
+    let g2 = moments[2] * ux[2];
+    let g1 = moments[1] * ux[1] + g2;
+    let g0 = moments[0] * ux[0] + g1;
+    let weight = [
+        splat(gravity) * g0,
+        splat(gravity) * g1,
+        splat(gravity) * g2,
+    ];
+    // Back to one finger at a time.
+    let arrays = |v: &[f64x4; JOINTS]| v.map(|v| v.to_array());
+    let (jx, jy) = (arrays(&jx), arrays(&jy));
+    let (tipx, tipy, biasx, biasy) = (
+        tipx.to_array(),
+        tipy.to_array(),
+        biasx.to_array(),
+        biasy.to_array(),
+    );
+    let rates = ad[2].to_array();
+    let mass = [m00, m01, m02, m11, m12, m22].map(|m| m.to_array());
+    let (coriolis, weight) = (arrays(&coriolis), arrays(&weight));
     for l in 0..4 {
         if !write[l] {
             continue;
@@ -784,10 +821,10 @@ pub fn evaluate_four_near(
             orientation: Finger::orientation(&q[l]),
             jacobian,
             tip_velocity: jacobian * qd[l],
-            angular_velocity: ad[2][l],
+            angular_velocity: rates[l],
             tip_bias: Vector2::new(biasx[l], biasy[l]),
         };
-        let [m00, m01, m02, m11, m12, m22] = [0, 1, 2, 3, 4, 5].map(|k| mass[k][l]);
+        let [m00, m01, m02, m11, m12, m22] = mass.map(|m| m[l]);
         dynamics[l] = FingerDynamics {
             mass: Matrix3::new(
                 m00, m01, m02, //
@@ -805,7 +842,7 @@ mod tests {
     use super::{dir, rotated, sin_cos, NEAR_ANGLE};
     use super::{
         evaluate_four_near, Directions, Finger, FingerDynamics, FingerKinematics, Link,
-        LinkDirections,
+        LinkDirections, LinkLanes,
     };
     use nalgebra::{Vector2, Vector3};
 
@@ -860,7 +897,7 @@ mod tests {
                 &q,
                 &qd,
                 9.81,
-                &references,
+                &LinkLanes::of(&references),
                 &write,
                 &mut kinematics,
                 &mut dynamics,
