@@ -33,7 +33,10 @@ const HIGH_ORDER_GAIN: f64 = 3.0;
 /// The steps of the 8(5,3) pair are at most this multiple of `max_step`. Where the 5(4) pair is
 /// stable at `max_step`, every real eigenvalue of the closed loop's Jacobian has h |λ| ≤ 3.31
 /// there, so that the 8(5,3) pair, stable on the negative real axis to 6.39, is stable at up to
-/// 1.93 times that step; this leaves a margin of 29 %.
+/// 1.93 times that step; this leaves a margin of 29 %. At the default 16 ms that is every real
+/// eigenvalue within 266 s⁻¹ (the held grasps' fastest are −154 to −217 s⁻¹); a closed loop
+/// stiffer than that (a doubled joint damping, say), where the 5(4) pair is not stable at
+/// `max_step` either, has its steps shortened by the error control, as the 5(4) pair's are.
 const HIGH_ORDER_STEP: f64 = 1.5;
 
 /// The 5(4) pair hands the stepping over to the pair of extended stability after an accepted
@@ -376,8 +379,15 @@ pub(super) fn restart(
             // their largest (and it has gone on there for as long as `switching` asks): the
             // 5(4) pair takes over, at about the size its lower order allows.
             Method::Dop853 => {
-                let largest = next >= largest_step(sim, Method::Dop853);
-                if acc.lands || largest && switching.hands_over() {
+                let hands_over = if acc.lands {
+                    true
+                } else if next >= largest_step(sim, Method::Dop853) {
+                    // Counts the step at its largest when it goes on there.
+                    switching.hands_over()
+                } else {
+                    false
+                };
+                if hands_over {
                     (next / HIGH_ORDER_GAIN, Method::DormandPrince54)
                 } else {
                     (next, Method::Dop853)

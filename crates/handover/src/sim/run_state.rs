@@ -56,9 +56,9 @@ pub struct Stepper {
 /// reach their largest, to the 5(4) pair. Where the 5(4) pair's error bounds its first step
 /// there well below the largest (so that it hands the stepping straight back), the 8(5,3) pair
 /// goes on at its largest step for twice as many steps as before the last hand-over, up to
-/// [`HOLD_DOUBLINGS`] doublings, before it hands over again: the pairs do not alternate step by
-/// step, each of the 5(4) pair's steps after a rejected first one, where the 8(5,3) pair
-/// would have met the tolerance at the largest step.
+/// [`HOLD_DOUBLINGS`] doublings, before it hands over again. So the pairs do not alternate step
+/// by step where the 8(5,3) pair meets the tolerance at its largest step and the 5(4) pair does
+/// not (its first step after a hand-over is then often rejected).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Switching {
     /// Whether the last step was the 5(4) pair's first after a hand-over.
