@@ -270,80 +270,11 @@ fn stage_frames_into<const EXACT: bool>(
         let u = crate::model::finger::rotated(&u, angle, pose.z);
         (u.y, u.x)
     };
-    if !exact {
-        inner_stage_into(
-            model,
-            x,
-            v,
-            locked,
-            features,
-            touching,
-            (&pose, &twist, sc),
-            e,
-        );
-        return;
-    }
-    for i in 0..FINGERS {
-        let q = x.fixed_rows::<3>(3 * i).into_owned();
-        let qd = v.fixed_rows::<3>(3 * i).into_owned();
-        // A locked finger at rest (its rates exactly zero) keeps the terms it had.
-        let resting = locked[i] && qd.x == 0.0 && qd.y == 0.0 && qd.z == 0.0;
-        let cached = resting && e.locked_at[i] == Some(q);
-        if !cached {
-            let finger = &model.fingers[i];
-            let computed;
-            let terms = match &e.inertia.0 {
-                Some(terms) => &terms[i],
-                None => {
-                    computed = finger.inertia_terms();
-                    &computed
-                }
-            };
-            finger.evaluate_near_with(
-                terms,
-                &q,
-                &qd,
-                model.gravity,
-                Directions::Fresh(&mut e.link_reference[i]),
-                &mut e.kinematics[i],
-                &mut e.finger_dynamics[i],
-            );
-            e.locked_at[i] = resting.then_some(q);
-        }
-        e.contacts[i] = contact_frame_with(
-            model,
-            i,
-            features[i],
-            &e.kinematics[i],
-            &qd,
-            &pose,
-            &twist,
-            sc,
-        );
-    }
-    e.link_lanes = LinkLanes::of(&e.link_reference);
-}
-
-/// [`stage_frames_into`] for an inner stage ([`Frames::Touching`]): the four fingers' kinematics
-/// and dynamics at once ([`evaluate_four_near`], the same values to the bit as finger by
-/// finger; one by one when most of them are locked at rest and keep theirs), then the touching
-/// fingers' rows.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn inner_stage_into(
-    model: &Model,
-    x: &Coordinates,
-    v: &Coordinates,
-    locked: &[bool; FINGERS],
-    features: &[Option<crate::model::Feature>; FINGERS],
-    touching: &[bool; FINGERS],
-    (pose, twist, sc): (&Vector3<f64>, &Vector3<f64>, (f64, f64)),
-    e: &mut Evaluation,
-) {
     let q: [Vector3<f64>; FINGERS] = std::array::from_fn(|i| x.fixed_rows::<3>(3 * i).into_owned());
     let qd: [Vector3<f64>; FINGERS] =
         std::array::from_fn(|i| v.fixed_rows::<3>(3 * i).into_owned());
-    // A locked finger at rest (its rates exactly zero) keeps the terms it had.
+    // A locked finger at rest (its rates exactly zero) at the joint angles of its last
+    // evaluation keeps the terms it had.
     let resting: [bool; FINGERS] =
         std::array::from_fn(|i| locked[i] && qd[i].x == 0.0 && qd[i].y == 0.0 && qd[i].z == 0.0);
     let write: [bool; FINGERS] =
@@ -356,7 +287,9 @@ fn inner_stage_into(
             &computed
         }
     };
-    if write.iter().filter(|w| **w).count() > FINGERS / 2 {
+    // An inner stage's fingers four at once (the same values to the bit as finger by finger),
+    // unless most of them are locked at rest and keep theirs.
+    if !exact && write.iter().filter(|w| **w).count() > FINGERS / 2 {
         evaluate_four_near(
             &model.fingers,
             terms,
@@ -369,14 +302,17 @@ fn inner_stage_into(
             &mut e.finger_dynamics,
         );
     } else {
-        // Most fingers locked at rest: the others one by one.
         for i in (0..FINGERS).filter(|&i| write[i]) {
             model.fingers[i].evaluate_near_with(
                 &terms[i],
                 &q[i],
                 &qd[i],
                 model.gravity,
-                Directions::Near(&e.link_reference[i]),
+                if exact {
+                    Directions::Fresh(&mut e.link_reference[i])
+                } else {
+                    Directions::Near(&e.link_reference[i])
+                },
                 &mut e.kinematics[i],
                 &mut e.finger_dynamics[i],
             );
@@ -386,19 +322,33 @@ fn inner_stage_into(
         if write[i] {
             e.locked_at[i] = resting[i].then_some(q[i]);
         }
-        if let (true, Some(feature)) = (touching[i], features[i]) {
+        if exact {
+            e.contacts[i] = contact_frame_with(
+                model,
+                i,
+                features[i],
+                &e.kinematics[i],
+                &qd[i],
+                &pose,
+                &twist,
+                sc,
+            );
+        } else if let (true, Some(feature)) = (touching[i], features[i]) {
             contact_rows_into(
                 model,
                 i,
                 feature,
                 &e.kinematics[i],
                 &qd[i],
-                pose,
-                twist,
+                &pose,
+                &twist,
                 sc,
                 &mut e.contacts[i],
             );
         }
+    }
+    if exact {
+        e.link_lanes = LinkLanes::of(&e.link_reference);
     }
 }
 
