@@ -852,13 +852,8 @@ mod tests {
     /// fingers it is not to write as they were.
     #[test]
     fn the_four_lane_evaluation_is_the_finger_by_finger_one_to_the_bit() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::strategy::rng::SplitMix64::new(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.uniform();
         for trial in 0..2_000 {
             let fingers: [Finger; 4] = std::array::from_fn(|_| Finger {
                 base: Vector2::new(0.1 * next() - 0.05, 0.1 * next() - 0.05),

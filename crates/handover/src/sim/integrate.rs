@@ -416,10 +416,10 @@ pub(super) fn restart(
                     && acc.size >= max_step
                     && acc.step.error < EXTENDED_BELOW_ERROR
                     && super::time_events::next(sim) - sim.data.state.time
-                        >= 2.0 * EXTENDED_STEP * max_step =>
+                        >= 2.0 * largest_step(sim, Method::Extended54) =>
             {
                 switching.after_five_four(false);
-                (EXTENDED_STEP * max_step, Method::Extended54)
+                (largest_step(sim, Method::Extended54), Method::Extended54)
             }
             Method::DormandPrince54 => {
                 switching.after_five_four(false);
@@ -427,10 +427,10 @@ pub(super) fn restart(
             }
             // The pair of extended stability goes on while its steps reach their largest; when
             // the error bounds them, or a step lands on a time event, the 5(4) pair takes over.
-            Method::Extended54 if next < EXTENDED_STEP * max_step || acc.lands => {
+            Method::Extended54 if next < largest_step(sim, Method::Extended54) || acc.lands => {
                 (next.min(max_step), Method::DormandPrince54)
             }
-            Method::Extended54 => (EXTENDED_STEP * max_step, Method::Extended54),
+            Method::Extended54 => (largest_step(sim, Method::Extended54), Method::Extended54),
         }
     };
     let coasted = stepper(sim).coasting;
