@@ -144,3 +144,26 @@ fn the_settle_time_and_the_drop_do_not_depend_on_the_steps() {
         );
     }
 }
+
+/// The coasting fingers are the stiff part of the system (their freed distal joints, λ ≈
+/// −k_v/I₃): by the Dormand–Prince 5(4) pair their steps sit at its stability bound, and the
+/// pair of extended stability, stable about twice as far along the real axis, takes at most 60 %
+/// as many on Fig. 1. (`extended_stability` switches the main step's pair too; the two runs end
+/// with the object within 1e-9 m of each other.)
+#[test]
+fn the_coasting_fingers_take_fewer_steps_by_the_pair_of_extended_stability() {
+    let runs = [false, true].map(|extended| {
+        let mut sim = Scenario::default().build().expect("fig1 builds");
+        sim.options.record_interval = None;
+        sim.options.extended_stability = extended;
+        let report = sim.run(&mut NoObserver);
+        (report, sim.data.state)
+    });
+    let ((plain, plain_end), (extended, extended_end)) = (&runs[0], &runs[1]);
+    assert_eq!(plain.termination, Termination::EndTime);
+    assert_eq!(extended.termination, Termination::EndTime);
+    let (a, b) = (plain.stats.coast_steps, extended.stats.coast_steps);
+    assert!(a > 0 && 10 * b <= 6 * a, "coasting steps: {a} and {b}");
+    let (p, q) = (plain_end.object_position(), extended_end.object_position());
+    assert!((p - q).norm() < 1e-9, "object at {p} and {q}");
+}

@@ -390,7 +390,8 @@ pub struct SimulationSpec {
     pub high_order: bool,
     /// Whether the stepper takes the seven-stage 5(4) pair of extended stability, with steps up
     /// to twice `max_step`, where `max_step` and not accuracy bounds the Dormand–Prince 5(4)
-    /// pair's steps (a grasp held at rest); when false, the Dormand–Prince pairs alone.
+    /// pair's steps (a grasp held at rest), and for the coasting fingers' own steps; when false,
+    /// the Dormand–Prince pairs alone.
     pub extended_stability: bool,
     /// Event location tolerance [s].
     pub event_tolerance: f64,

@@ -8,11 +8,12 @@
 //! would hold it at the explicit integrator's stability limit, or at the step their own accuracy
 //! asks for, long after the object and the other hand could step farther.
 //!
-//! So the coasting fingers are integrated alone, by Dormand–Prince steps of their own with their
-//! own error control (the same tolerances, each component weighted as in the main step's norm),
-//! whose dense output is kept: each main step first makes them reach its end (they go on from
-//! where they stopped, at their own pace, not cut at the main steps' ends, for as long as the
-//! same fingers coast under the same controller and nothing moved them). The main step then
+//! So the coasting fingers are integrated alone, by steps of their own with their own error
+//! control (the same tolerances, each component weighted as in the main step's norm), of the
+//! pair of extended stability ([`coast_method`]), whose dense output is kept: each main step
+//! first makes them reach its end (they go on from where they stopped, at their own pace, not
+//! cut at the main steps' ends, for as long as the same fingers coast under the same controller
+//! and nothing moved them). The main step then
 //! takes the coasting fingers' joint angles and rates at each of its stages from that dense
 //! output, leaves them out of its error estimate, and ends with their values at its end.
 //! Everything that reads the state inside the step (the guards and their location, the recorded
@@ -31,7 +32,7 @@ use crate::closed_loop::{ClosedLoop, Vector, N};
 use crate::control::{ControlOutput, GraspController, HandMeasurement, HandMode};
 use crate::dynamics::contact::clearance;
 use crate::dynamics::{free_acceleration, DynamicsError};
-use crate::integrate::{dopri5_step_into, step_factor, Step, Tolerance};
+use crate::integrate::{dopri5_step_into, extended54_step_into, Method, Step, Tolerance};
 use crate::model::{
     Directions, FingerDynamics, FingerKinematics, Hand, LinkDirections, Model, DOF,
 };
@@ -50,9 +51,6 @@ type CoastVector = SVector<f64, C>;
 /// Most coasting steps within one main step; a main step that would need more is shortened to
 /// where they reach.
 const CAPACITY: usize = 64;
-
-/// Evaluations of one Dormand–Prince step; the last is at its end.
-const STAGES: usize = 6;
 
 /// The coasting hand's own integration: its steps that cover the current main step (the last
 /// of them may reach beyond it: the coasting fingers step at their own pace, not clipped to the
@@ -74,6 +72,9 @@ pub(super) struct Coast {
     t_end: f64,
     y_end: CoastVector,
     dy_end: CoastVector,
+    /// The start of the last step, the coasting state and its derivative there: the third point
+    /// of the next step's dense output (none after a fresh start).
+    previous: Option<(f64, CoastVector, CoastVector)>,
     /// The next step size to try (after a fresh start: the one the stepper gave it) [s].
     pub step_size: f64,
     /// The coasting hand's controller the integration started under (its set points).
@@ -95,6 +96,7 @@ impl Coast {
             t_end: 0.0,
             y_end: CoastVector::zeros(),
             dy_end: CoastVector::zeros(),
+            previous: None,
             step_size: 0.0,
             controller: None,
         }
@@ -263,6 +265,11 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
     };
     let t = sim.data.state.time;
     let awake = sim.workspace.coast.fingers;
+    let method = coast_method(&sim.options);
+    // Either pair's steps up to `max_step`: the coasting fingers' steps sit at the stiff modes'
+    // stability bound, and the extended pair's steps allowed up to twice `max_step` (as in the
+    // main step) overshoot it as the motion decays: 16 % more evaluations in the presets.
+    let max_step = sim.options.max_step;
     let coast = &mut sim.workspace.coast;
     if coast.going {
         // Drop the steps that end at or before t (keeping the one going on from t).
@@ -287,6 +294,7 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         let coast = &mut sim.workspace.coast;
         coast.controller = Some(sim.data.hands[hand.index()]);
         (coast.t_end, coast.y_end, coast.dy_end) = (t, y, dy);
+        coast.previous = None;
         coast.len = 0;
         coast.going = true;
     }
@@ -300,27 +308,26 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         &sim.data.hands[hand.index()],
         hand,
         awake,
+        method.evaluations(),
         &coast.y_end,
     );
     let mut f = |t: f64, y: &CoastVector, dy: &mut CoastVector| field.at(t, y, dy);
-    let max_step = sim.options.max_step;
     let mut h = coast.step_size.min(max_step);
     let mut rejected = 0;
     let mut taken = 0;
     while coast.t_end < t1 && coast.len < CAPACITY {
         let step = &mut coast.steps[coast.len];
-        dopri5_step_into(
-            &mut f,
-            coast.t_end,
-            &coast.y_end,
-            &coast.dy_end,
-            h,
-            &tolerance,
-            step,
-        )?;
+        let (t0, y0, dy0) = (coast.t_end, &coast.y_end, &coast.dy_end);
+        match method {
+            Method::Extended54 => {
+                let previous = coast.previous.as_ref().map(|(t, y, dy)| (*t, y, dy));
+                extended54_step_into(&mut f, t0, y0, dy0, h, previous, &tolerance, step)?;
+            }
+            _ => dopri5_step_into(&mut f, t0, y0, dy0, h, &tolerance, step)?,
+        }
         if step.error > 1.0 {
             rejected += 1;
-            h *= step_factor(step.error).min(0.9);
+            h *= method.step_factor(step.error).min(0.9);
             if h < 1e-13 {
                 return Err(SimError::Diverged {
                     time: coast.t_end,
@@ -331,10 +338,11 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
             }
             continue;
         }
+        coast.previous = Some((coast.t_end, coast.y_end, coast.dy_end));
         coast.t_end = step.t1();
         coast.y_end = step.y1;
         coast.dy_end = step.dy1;
-        h = (h * step_factor(step.error)).min(max_step);
+        h = (h * method.step_factor(step.error)).min(max_step);
         coast.len += 1;
         taken += 1;
     }
@@ -346,6 +354,21 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
     stats.coast_steps += taken;
     stats.coast_rejected += rejected;
     Ok(reached)
+}
+
+/// The pair the coasting fingers step by: the seven-stage 5(4) pair of extended stability
+/// (`simulation.extended_stability`), with its three-point dense output through the step
+/// before, else the Dormand–Prince 5(4) pair. The coasting fingers are the stiff part of the
+/// system by construction (their freed distal joints, λ ≈ −k_v/I₃): the Dormand–Prince pair's
+/// steps sit at its stability bound h |λ| ≈ 3.3 for most of their coasting, where the pair of
+/// extended stability, bounded at about twice that, takes half as many steps of seven
+/// evaluations instead of six.
+fn coast_method(options: &super::Options) -> Method {
+    if options.extended_stability {
+        Method::Extended54
+    } else {
+        Method::DormandPrince54
+    }
 }
 
 /// The coasting steps' tolerance: the main one's on the coasting fingers' angles and rates,
@@ -385,6 +408,8 @@ struct Field<'a> {
     terms: [crate::model::finger::InertiaTerms; 2],
     output: ControlOutput,
     evaluations: u64,
+    /// Evaluations of one step of the pair in use; the last is at its end.
+    stages: u64,
 }
 
 impl<'a> Field<'a> {
@@ -393,6 +418,7 @@ impl<'a> Field<'a> {
         controller: &'a GraspController,
         hand: Hand,
         awake: [bool; 2],
+        stages: u64,
         y: &CoastVector,
     ) -> Self {
         let indices = hand.fingers();
@@ -410,6 +436,7 @@ impl<'a> Field<'a> {
             terms: indices.map(|i| model.fingers[i].inertia_terms()),
             output: ControlOutput::zeroed(),
             evaluations: 0,
+            stages,
         };
         // Every finger's terms at the start (an asleep one's stay so: it is held).
         for k in 0..2 {
@@ -443,7 +470,7 @@ impl<'a> Field<'a> {
     fn at(&mut self, t: f64, y: &CoastVector, dy: &mut CoastVector) -> Result<(), DynamicsError> {
         self.evaluations += 1;
         // The last stage of a step (its end) takes its directions afresh.
-        let fresh = self.evaluations % STAGES as u64 == 0;
+        let fresh = self.evaluations % self.stages == 0;
         for k in 0..2 {
             if self.awake[k] {
                 self.finger(k, y, fresh);

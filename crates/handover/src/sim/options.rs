@@ -22,7 +22,8 @@ pub struct Options {
     pub high_order: bool,
     /// Whether the stepper takes the seven-stage 5(4) pair of extended stability, with steps up
     /// to twice `max_step`, where `max_step` and not accuracy bounds the Dormand–Prince 5(4)
-    /// pair's steps (see [`super::integrate`]); when false, the Dormand–Prince pairs alone.
+    /// pair's steps (see [`super::integrate`]), and for the coasting fingers' own steps (see
+    /// [`super::coast`]); when false, the Dormand–Prince pairs alone.
     pub extended_stability: bool,
     /// Width of the bracket within which events are located [s].
     pub event_tolerance: f64,
