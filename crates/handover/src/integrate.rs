@@ -112,8 +112,9 @@ pub enum Dense {
     Fourth,
     /// The cubic Hermite interpolant of the step's ends (its values and derivatives there), of 3rd
     /// order: the 8(5,3) pair's before its three extra stages, until [`dop853_dense_into`] makes
-    /// it [`Dense::Seventh`], and the pair of extended stability's after a change of the vector
-    /// field ([`extended54_step_into`]).
+    /// it [`Dense::Seventh`], and the pair of extended stability's when no previous step is given
+    /// ([`extended54_step_into`]: after a change of the vector field, and the coasting fingers'
+    /// first step after each fresh start).
     Hermite,
     /// The 8(5,3) pair's, of 7th order.
     Seventh,

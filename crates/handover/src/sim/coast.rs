@@ -75,6 +75,8 @@ pub(super) struct Coast {
     /// The start of the last step, the coasting state and its derivative there: the third point
     /// of the next step's dense output (none after a fresh start).
     previous: Option<(f64, CoastVector, CoastVector)>,
+    /// When the integration last started afresh [s].
+    start: f64,
     /// The next step size to try (after a fresh start: the one the stepper gave it) [s].
     pub step_size: f64,
     /// The coasting hand's controller the integration started under (its set points).
@@ -97,6 +99,7 @@ impl Coast {
             y_end: CoastVector::zeros(),
             dy_end: CoastVector::zeros(),
             previous: None,
+            start: 0.0,
             step_size: 0.0,
             controller: None,
         }
@@ -295,6 +298,7 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
         coast.controller = Some(sim.data.hands[hand.index()]);
         (coast.t_end, coast.y_end, coast.dy_end) = (t, y, dy);
         coast.previous = None;
+        coast.start = t;
         coast.len = 0;
         coast.going = true;
     }
@@ -316,6 +320,11 @@ pub(super) fn integrate(sim: &mut Simulation, t1: f64) -> Result<f64, SimError> 
     let mut rejected = 0;
     let mut taken = 0;
     while coast.t_end < t1 && coast.len < CAPACITY {
+        // The third point of the dense output is the start of the step that ends at t_end, of
+        // the same integration (none before its first step).
+        debug_assert!(coast
+            .previous
+            .is_none_or(|(t, ..)| coast.start <= t && t < coast.t_end));
         let step = &mut coast.steps[coast.len];
         let (t0, y0, dy0) = (coast.t_end, &coast.y_end, &coast.dy_end);
         match method {

@@ -14,7 +14,8 @@ pub struct Options {
     /// Absolute tolerance on velocities [rad/s, m/s].
     pub velocity_tolerance: f64,
     /// Largest step of the Dormand–Prince 5(4) pair; the 8(5,3) pair's is 1.5 times it, the pair
-    /// of extended stability's twice it [s].
+    /// of extended stability's twice it (the coasting fingers' own steps: `max_step` by either
+    /// pair) [s].
     pub max_step: f64,
     /// Whether the stepper takes its steps by the Dormand–Prince 8(5,3) pair where accuracy
     /// bounds them below half of `max_step` (elsewhere, and always when false, by the 5(4)
