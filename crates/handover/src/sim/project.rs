@@ -9,8 +9,10 @@ use crate::dynamics::{self, Evaluation};
 use crate::model::FINGERS;
 use crate::state::{ContactMode, State};
 
-/// Position drift [m] above which the state is projected.
-const POSITION_DRIFT: f64 = 1e-14;
+/// Position drift [m] above which the state is projected: a tenth of the 1e-12 m the runs are
+/// held to. (At 1e-14 m, Fig. 1 projected after 70 of its 661 steps, 3.6 % of its work; at
+/// 1e-13 m after 18, its largest drift before a projection 1.3e-13 m against 1.2e-13 m.)
+const POSITION_DRIFT: f64 = 1e-13;
 /// Velocity drift [m/s] above which the state is projected.
 const VELOCITY_DRIFT: f64 = 1e-12;
 /// A projection that moved the state by less than this [m] (and [`MOVED_SPEED`]) keeps the
