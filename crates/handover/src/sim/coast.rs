@@ -13,9 +13,9 @@
 //! pair of extended stability ([`coast_method`]), whose dense output is kept: each main step
 //! first makes them reach its end (they go on from where they stopped, at their own pace, not
 //! cut at the main steps' ends, for as long as the same fingers coast under the same controller
-//! and nothing moved them). The main step then
-//! takes the coasting fingers' joint angles and rates at each of its stages from that dense
-//! output, leaves them out of its error estimate, and ends with their values at its end.
+//! and nothing moved them). The main step then takes the coasting fingers' joint angles and
+//! rates at each of its stages from that dense output, leaves them out of its error estimate,
+//! and ends with their values at its end.
 //! Everything that reads the state inside the step (the guards and their location, the recorded
 //! instants, the quadratures, the sleep test) reads the coasting fingers from their own dense
 //! output: a coasting finger that swings back towards the object is caught by its contact guard
