@@ -2,6 +2,7 @@
 //! the projection that keeps the state on its constraints.
 
 pub mod contact;
+mod lanes;
 pub mod solve;
 
 pub use contact::{

@@ -275,10 +275,18 @@ fn stage_frames_into<const EXACT: bool>(
         std::array::from_fn(|i| v.fixed_rows::<3>(3 * i).into_owned());
     // A locked finger at rest (its rates exactly zero) at the joint angles of its last
     // evaluation keeps the terms it had.
-    let resting: [bool; FINGERS] =
-        std::array::from_fn(|i| locked[i] && qd[i].x == 0.0 && qd[i].y == 0.0 && qd[i].z == 0.0);
-    let write: [bool; FINGERS] =
-        std::array::from_fn(|i| !(resting[i] && e.locked_at[i] == Some(q[i])));
+    // (Checked only where a finger is locked: in a grasp none is, and every finger is written.)
+    let any_locked = locked.iter().any(|l| *l);
+    let resting: [bool; FINGERS] = match any_locked {
+        false => [false; FINGERS],
+        true => {
+            std::array::from_fn(|i| locked[i] && qd[i].x == 0.0 && qd[i].y == 0.0 && qd[i].z == 0.0)
+        }
+    };
+    let write: [bool; FINGERS] = match any_locked {
+        false => [true; FINGERS],
+        true => std::array::from_fn(|i| !(resting[i] && e.locked_at[i] == Some(q[i]))),
+    };
     let computed;
     let terms = match &e.inertia.0 {
         Some(terms) => terms,
@@ -386,27 +394,44 @@ pub(crate) fn free_acceleration(
 /// (the entries of the general cofactor formula, six divisions instead of nine).
 #[inline]
 fn symmetric_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let (m11, m12, m13) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
-    let (m21, m22, m23) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
-    let (m31, m32, m33) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
-    let minor_22_33 = m22 * m33 - m32 * m23;
-    let minor_21_33 = m21 * m33 - m31 * m23;
-    let minor_21_32 = m21 * m32 - m31 * m22;
-    let det = m11 * minor_22_33 - m12 * minor_21_33 + m13 * minor_21_32;
+    let (det, cofactors) =
+        symmetric_cofactors(std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])));
     if det == 0.0 {
         return None;
     }
-    let a11 = minor_22_33 / det;
-    let a12 = (m13 * m32 - m33 * m12) / det;
-    let a13 = (m12 * m23 - m22 * m13) / det;
-    let a22 = (m11 * m33 - m31 * m13) / det;
-    let a23 = (m13 * m21 - m23 * m11) / det;
-    let a33 = (m11 * m22 - m21 * m12) / det;
+    let [a11, a12, a13, a22, a23, a33] = cofactors.map(|c| c / det);
     Some(Matrix3::new(
         a11, a12, a13, //
         a12, a22, a23, //
         a13, a23, a33,
     ))
+}
+
+/// The determinant of the 3×3 matrix of entries `m` (row by row) and, of a symmetric one, the
+/// upper triangle of its cofactor matrix (row by row: 11, 12, 13, 22, 23, 33), whose quotients by
+/// the determinant are the inverse's entries; for one matrix (`f64`) or four in vector lanes
+/// ([`super::lanes`]) by the same operations.
+#[inline(always)]
+pub(super) fn symmetric_cofactors<T>(m: [[T; 3]; 3]) -> (T, [T; 6])
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
+{
+    let [[m11, m12, m13], [m21, m22, m23], [m31, m32, m33]] = m;
+    let minor_22_33 = m22 * m33 - m32 * m23;
+    let minor_21_33 = m21 * m33 - m31 * m23;
+    let minor_21_32 = m21 * m32 - m31 * m22;
+    let det = m11 * minor_22_33 - m12 * minor_21_33 + m13 * minor_21_32;
+    (
+        det,
+        [
+            minor_22_33,
+            m13 * m32 - m33 * m12,
+            m12 * m23 - m22 * m13,
+            m11 * m33 - m31 * m13,
+            m13 * m21 - m23 * m11,
+            m11 * m22 - m21 * m12,
+        ],
+    )
 }
 
 /// The active constraint slots (2i normal, 2i+1 rolling), compacted in slot order; a slot's
@@ -547,7 +572,7 @@ fn solve_schur(inputs: SolveInputs, target: &mut Coordinates) -> Option<[f64; SL
 /// correlation of its two rows in the finger's inverse-mass metric above 1 − 10⁻⁶), or a 1×1
 /// block's entry below this fraction of its row's own metric norm; and likewise the object's
 /// 3×3 system.
-const BLOCK_CONDITION: f64 = 1e-6;
+pub(super) const BLOCK_CONDITION: f64 = 1e-6;
 
 /// [`solve_constraints`] by elimination of the fingers' blocks, None when one of them, or the
 /// object's system left, is (nearly) singular: then the caller solves the full Schur complement.
@@ -642,7 +667,7 @@ fn solve_blocks(
 /// The solution of the 3×3 system `k δ = g` by cofactors, None when its determinant is below
 /// [`BLOCK_CONDITION`] times the product of its diagonal entries or δ is not finite.
 #[inline]
-fn solve3(k: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
+pub(super) fn solve3(k: &Matrix3<f64>, g: &Vector3<f64>) -> Option<Vector3<f64>> {
     let c0 = k.column(1).cross(&k.column(2));
     let c1 = k.column(2).cross(&k.column(0));
     let c2 = k.column(0).cross(&k.column(1));
@@ -849,8 +874,23 @@ pub fn evaluate_into(
 }
 
 /// Stage 3 of [`evaluate_into`]: the constrained solve, from the kinematics and contacts already
-/// in `e` (written by [`kinematics_stage_into`] for this state).
+/// in `e` (written by [`kinematics_stage_into`] for this state). Four fingers at once where
+/// every contact rolls or is apart and no finger is locked ([`super::lanes`]: the same values to
+/// the bit), finger by finger otherwise.
 pub fn solve_into(
+    model: &Model,
+    state: &State,
+    torques: &[Vector3<f64>; FINGERS],
+    e: &mut Evaluation,
+) -> Result<(), DynamicsError> {
+    if super::lanes::solve_rolling(model, state, torques, e).is_some() {
+        return Ok(());
+    }
+    solve_by_finger(model, state, torques, e)
+}
+
+/// [`solve_into`] finger by finger.
+fn solve_by_finger(
     model: &Model,
     state: &State,
     torques: &[Vector3<f64>; FINGERS],
@@ -1302,5 +1342,76 @@ mod tests {
             }
         }
         assert!(symmetric_inverse(&Matrix3::zeros()).is_none());
+    }
+
+    /// The four-lane solve ([`super::super::lanes`]) gives the finger-by-finger solve's
+    /// accelerations, forces and friction power to the bit, in every combination of rolling and
+    /// separated contacts (a separated finger locked or not), at perturbed poses, velocities and
+    /// torques; and declines where a contact slides or a locked finger touches.
+    #[test]
+    fn the_four_lane_solve_gives_the_finger_by_finger_solve_to_the_bit() {
+        let (model, base) = moving_grasp();
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
+        let mut compared = 0;
+        for trial in 0..64 {
+            let mut state = base;
+            for k in 0..crate::model::DOF {
+                state.position[k] += 1e-3 * next();
+                state.velocity[k] = 0.2 * next();
+            }
+            let torques: [Vector3<f64>; FINGERS] =
+                std::array::from_fn(|_| Vector3::new(0.05 * next(), 0.05 * next(), 0.02 * next()));
+            // Each finger rolling, separated, or separated and locked.
+            for combination in 0..3usize.pow(FINGERS as u32) {
+                let mut c = combination;
+                for i in 0..FINGERS {
+                    (state.modes[i], state.locked[i]) = match c % 3 {
+                        0 => (ContactMode::Rolling, false),
+                        1 => (ContactMode::Separated, false),
+                        _ => (ContactMode::Separated, true),
+                    };
+                    c /= 3;
+                }
+                let mut e = Evaluation::zeroed();
+                state_kinematics_into(&model, &state, &mut e);
+                let mut by_finger = e;
+                solve_by_finger(&model, &state, &torques, &mut by_finger)
+                    .expect("the grasp's rows are independent");
+                let mut by_lanes = e;
+                assert!(
+                    super::super::lanes::solve_rolling(&model, &state, &torques, &mut by_lanes)
+                        .is_some(),
+                    "trial {trial}: {:?} {:?}",
+                    state.modes,
+                    state.locked
+                );
+                let bits = |e: &Evaluation| {
+                    let mut v: Vec<u64> = e.acceleration.iter().map(|x| x.to_bits()).collect();
+                    v.extend(e.normal_force.iter().map(|x| x.to_bits()));
+                    v.extend(e.tangential_force.iter().map(|x| x.to_bits()));
+                    v.push(e.friction_power.to_bits());
+                    v
+                };
+                assert_eq!(
+                    bits(&by_lanes),
+                    bits(&by_finger),
+                    "trial {trial}: {:?} {:?}",
+                    state.modes,
+                    state.locked
+                );
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 64 * 81);
+        // A sliding contact, or a locked finger touching, is left to the finger-by-finger solve.
+        let mut e = Evaluation::zeroed();
+        state_kinematics_into(&model, &base, &mut e);
+        let torques = [Vector3::zeros(); FINGERS];
+        let mut sliding = base;
+        sliding.modes[2] = ContactMode::Sliding(SlipDirection::Negative);
+        assert!(super::super::lanes::solve_rolling(&model, &sliding, &torques, &mut e).is_none());
+        let mut locked = base;
+        locked.locked[1] = true;
+        assert!(super::super::lanes::solve_rolling(&model, &locked, &torques, &mut e).is_none());
     }
 }
