@@ -441,7 +441,7 @@ impl GraspController {
     /// The mass estimate m̂ of eq. (8), while the estimator runs [kg].
     /// (None too while the hand is open or idle: it holds nothing to estimate.)
     pub fn mass_estimate(&self, angles: &[Vector3<f64>; 2]) -> Option<f64> {
-        match (self.load, self.mode) {
+        match (&self.load, &self.mode) {
             (LoadLaw::Estimator { .. }, HandMode::Grasp) => Some(self.load_value(0.0, angles)),
             _ => None,
         }
@@ -573,7 +573,7 @@ impl GraspController {
         let tangential_estimates = [estimate(0), estimate(1)];
         let load = self.load_at(t, || tips[0].y + tips[1].y);
         let grip_force = self.grip_value(t, load);
-        let mass_estimate = match (self.load, self.mode) {
+        let mass_estimate = match (&self.load, &self.mode) {
             (LoadLaw::Estimator { .. }, HandMode::Grasp) => Some(load),
             _ => None,
         };

@@ -27,6 +27,12 @@ fn mat_vec(m: &[[f64x4; 3]; 3], v: &Lanes3) -> Lanes3 {
     std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
 }
 
+/// 1.0 in the lanes where `f` holds, 0.0 elsewhere.
+#[inline(always)]
+fn lanes_of(f: impl Fn(usize) -> bool) -> [f64; 4] {
+    std::array::from_fn(|l| f64::from(u8::from(f(l))))
+}
+
 /// `a · b` in the lanes, by the order of nalgebra's dot product.
 #[inline(always)]
 fn dot(a: &Lanes3, b: &Lanes3) -> f64x4 {
@@ -46,16 +52,17 @@ pub(super) fn solve_rolling(
     e: &mut Evaluation,
 ) -> Option<()> {
     const { assert!(FINGERS == 4) };
-    let locked = state.locked;
-    let eligible = |l: usize| match state.modes[l] {
-        ContactMode::Rolling => !locked[l],
-        ContactMode::Separated => true,
-        ContactMode::Sliding(_) => false,
-    };
-    if !(0..FINGERS).all(eligible) {
-        return None;
+    // The lanes of the rolling fingers and of the locked ones, as bits.
+    let (mut rolling_bits, mut locked_bits) = (0usize, 0usize);
+    for l in 0..FINGERS {
+        let locked = state.locked[l];
+        match state.modes[l] {
+            ContactMode::Rolling if !locked => rolling_bits |= 1 << l,
+            ContactMode::Separated => {}
+            _ => return None,
+        }
+        locked_bits |= usize::from(locked) << l;
     }
-    let rolling = state.modes.map(|m| m == ContactMode::Rolling);
     let x4 = |f: &dyn Fn(usize) -> f64| f64x4::from([f(0), f(1), f(2), f(3)]);
     let splat = f64x4::splat;
     let dynamics = &e.finger_dynamics;
@@ -96,7 +103,7 @@ pub(super) fn solve_rolling(
     let regular = det
         .simd_gt(splat(BLOCK_CONDITION) * (d00 * d11).abs())
         .to_bitmask();
-    if (0..FINGERS).any(|l| rolling[l] && regular & (1 << l) == 0) {
+    if regular as usize & rolling_bits != rolling_bits {
         return None;
     }
     let inv = splat(1.0) / det;
@@ -114,8 +121,8 @@ pub(super) fn solve_rolling(
     let minv_object = Vector3::new(1.0 / o.mass, 1.0 / o.mass, 1.0 / o.inertia);
     let mut k = Matrix3::from_diagonal(&minv_object.map(|w| 1.0 / w));
     let mut g = Vector3::zeros();
-    let any = rolling.iter().any(|r| *r);
-    for l in (0..FINGERS).filter(|&l| rolling[l]) {
+    let any = rolling_bits != 0;
+    for l in (0..FINGERS).filter(|&l| rolling_bits & (1 << l) != 0) {
         for j in 0..3 {
             for c in 0..3 {
                 k[(j, c)] += update[j][c][l];
@@ -132,25 +139,26 @@ pub(super) fn solve_rolling(
     let delta4 = [delta4.x, delta4.y, delta4.z];
     let x0 = sr0 + dot(&so0, &delta4);
     let x1 = sr1 + dot(&so1, &delta4);
-    let (x0, x1) = (x0.to_array(), x1.to_array());
-    if (0..FINGERS).any(|l| rolling[l] && !(x0[l].is_finite() && x1[l].is_finite())) {
+    let finite = (x0.is_finite() & x1.is_finite()).to_bitmask() as usize;
+    if finite & rolling_bits != rolling_bits {
         return None;
     }
-    // ẍ: a rolling finger's z_i − M_i⁻¹ a_iᵀ Λ_i, the object's z_o + δ; the forces.
-    let changed: Lanes3 =
-        std::array::from_fn(|j| z[j] - f0[j] * f64x4::from(x0) - f1[j] * f64x4::from(x1));
-    let (z, changed) = (z.map(|v| v.to_array()), changed.map(|v| v.to_array()));
+    // ẍ: a rolling finger's z_i − M_i⁻¹ a_iᵀ Λ_i, a separated one's z_i, a locked one's zero,
+    // the object's z_o + δ; the forces, zero apart.
+    let lane_mask = |b: usize| f64x4::from(lanes_of(|l| b & (1 << l) != 0)).simd_ne(f64x4::ZERO);
+    let (rolling4, locked4) = (lane_mask(rolling_bits), lane_mask(locked_bits));
+    let acceleration: [[f64; 4]; 3] = std::array::from_fn(|j| {
+        let moved = z[j] - f0[j] * x0 - f1[j] * x1;
+        let free = rolling4.bitselect(moved, z[j]);
+        locked4.bitselect(f64x4::ZERO, free).to_array()
+    });
     for l in 0..FINGERS {
-        let source = if rolling[l] { &changed } else { &z };
         for j in 0..3 {
-            e.acceleration[3 * l + j] = if locked[l] { 0.0 } else { source[j][l] };
+            e.acceleration[3 * l + j] = acceleration[j][l];
         }
-        (e.normal_force[l], e.tangential_force[l]) = if rolling[l] {
-            (x0[l], x1[l])
-        } else {
-            (0.0, 0.0)
-        };
     }
+    e.normal_force = rolling4.bitselect(x0, f64x4::ZERO).to_array();
+    e.tangential_force = rolling4.bitselect(x1, f64x4::ZERO).to_array();
     for j in 0..3 {
         e.acceleration[OBJECT + j] = zo[j].to_array()[0] + if any { delta[j] } else { 0.0 };
     }

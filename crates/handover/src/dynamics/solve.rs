@@ -285,7 +285,10 @@ fn stage_frames_into<const EXACT: bool>(
     };
     let write: [bool; FINGERS] = match any_locked {
         false => [true; FINGERS],
-        true => std::array::from_fn(|i| !(resting[i] && e.locked_at[i] == Some(q[i]))),
+        true => std::array::from_fn(|i| {
+            !(resting[i]
+                && matches!(e.locked_at[i], Some(p) if p.x == q[i].x && p.y == q[i].y && p.z == q[i].z))
+        }),
     };
     let computed;
     let terms = match &e.inertia.0 {
@@ -394,8 +397,13 @@ pub(crate) fn free_acceleration(
 /// (the entries of the general cofactor formula, six divisions instead of nine).
 #[inline]
 fn symmetric_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let (det, cofactors) =
-        symmetric_cofactors(std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])));
+    // (The entries row by row from nalgebra's columns.)
+    let [c0, c1, c2] = m.data.0;
+    let (det, cofactors) = symmetric_cofactors([
+        [c0[0], c1[0], c2[0]],
+        [c0[1], c1[1], c2[1]],
+        [c0[2], c1[2], c2[2]],
+    ]);
     if det == 0.0 {
         return None;
     }
