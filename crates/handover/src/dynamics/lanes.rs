@@ -21,7 +21,8 @@ use wide::f64x4;
 /// Four lanes of a 3-vector (one lane per finger).
 type Lanes3 = [f64x4; 3];
 
-/// `m v` in the lanes, by the order of nalgebra's matrix–vector product (column by column).
+/// `m v` in the lanes: the sums of nalgebra's matrix–vector product (column by column), up to
+/// the order of each addition's operands (which IEEE addition does not see).
 #[inline(always)]
 fn mat_vec(m: &[[f64x4; 3]; 3], v: &Lanes3) -> Lanes3 {
     std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
@@ -42,7 +43,8 @@ fn dot(a: &Lanes3, b: &Lanes3) -> f64x4 {
 /// The constrained solve of [`super::solve_into`] four fingers at once, written into `e`; None
 /// (and `e`'s accelerations and forces left as they were) when a contact slides or a locked
 /// finger touches,
-/// or when a mass matrix, a finger's block or the object's system is singular or not finite:
+/// or when an unlocked finger's mass matrix, a rolling finger's block or the object's system
+/// is singular or not finite:
 /// then the finger-by-finger solve decides (and reports the failure).
 #[inline]
 pub(super) fn solve_rolling(
@@ -67,12 +69,13 @@ pub(super) fn solve_rolling(
     let splat = f64x4::splat;
     let dynamics = &e.finger_dynamics;
     // M_i⁻¹ by cofactors, as `symmetric_inverse`.
-    // (A locked finger's lane is computed too, and its acceleration set to zero: its mass
-    // matrix is that of its last evaluation.)
+    // (A locked finger's lane is computed too and its acceleration set to zero, as the
+    // finger-by-finger solve, which does not invert its mass matrix: a singular one there is
+    // not a failure.)
     let (det, cofactors) = symmetric_cofactors(std::array::from_fn(|r| {
         std::array::from_fn(|c| x4(&|l| dynamics[l].mass[(r, c)]))
     }));
-    if det.simd_eq(f64x4::ZERO).any() {
+    if det.simd_eq(f64x4::ZERO).to_bitmask() as usize & !locked_bits & 0xf != 0 {
         return None;
     }
     let [a11, a12, a13, a22, a23, a33] = cofactors.map(|c| c / det);
@@ -160,7 +163,9 @@ pub(super) fn solve_rolling(
     e.normal_force = rolling4.bitselect(x0, f64x4::ZERO).to_array();
     e.tangential_force = rolling4.bitselect(x1, f64x4::ZERO).to_array();
     for j in 0..3 {
-        e.acceleration[OBJECT + j] = zo[j].to_array()[0] + if any { delta[j] } else { 0.0 };
+        // (With no contact active the object falls freely: z_o itself, as there.)
+        let free = zo[j].to_array()[0];
+        e.acceleration[OBJECT + j] = if any { free + delta[j] } else { free };
     }
     e.friction_power = 0.0;
     Some(())

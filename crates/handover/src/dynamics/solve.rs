@@ -883,8 +883,8 @@ pub fn evaluate_into(
 
 /// Stage 3 of [`evaluate_into`]: the constrained solve, from the kinematics and contacts already
 /// in `e` (written by [`kinematics_stage_into`] for this state). Four fingers at once where
-/// every contact rolls or is apart and no finger is locked ([`super::lanes`]: the same values to
-/// the bit), finger by finger otherwise.
+/// every contact rolls or is apart and no locked finger touches ([`super::lanes`]: the same
+/// values to the bit), finger by finger otherwise.
 pub fn solve_into(
     model: &Model,
     state: &State,
@@ -1358,10 +1358,22 @@ mod tests {
     /// torques; and declines where a contact slides or a locked finger touches.
     #[test]
     fn the_four_lane_solve_gives_the_finger_by_finger_solve_to_the_bit() {
-        let (model, base) = moving_grasp();
+        let (grasp, base) = moving_grasp();
+        // The grasp's model; one whose object mass and inertia do not come back to the bit from
+        // their reciprocals (so that the object's diagonal 1/(1/m) is seen); and one without
+        // gravity (where a free object's acceleration is a signed zero).
+        let mut heavier = grasp;
+        heavier.object.mass = 0.11;
+        assert_ne!(1.0 / (1.0 / heavier.object.mass), heavier.object.mass);
+        heavier.object.inertia = (0..1000)
+            .map(|k| grasp.object.inertia * (1.0 + 1e-3 * f64::from(k)))
+            .find(|i| 1.0 / (1.0 / i) != *i)
+            .expect("a nearby inertia that does not come back from its reciprocal");
+        let mut weightless = grasp;
+        weightless.gravity = 0.0;
         let mut next = uniform(0x9e37_79b9_7f4a_7c15);
         let mut compared = 0;
-        for trial in 0..64 {
+        for (trial, model) in (0..96).zip([&grasp, &heavier, &weightless].into_iter().cycle()) {
             let mut state = base;
             for k in 0..crate::model::DOF {
                 state.position[k] += 1e-3 * next();
@@ -1381,13 +1393,13 @@ mod tests {
                     c /= 3;
                 }
                 let mut e = Evaluation::zeroed();
-                state_kinematics_into(&model, &state, &mut e);
+                state_kinematics_into(model, &state, &mut e);
                 let mut by_finger = e;
-                solve_by_finger(&model, &state, &torques, &mut by_finger)
+                solve_by_finger(model, &state, &torques, &mut by_finger)
                     .expect("the grasp's rows are independent");
                 let mut by_lanes = e;
                 assert!(
-                    super::super::lanes::solve_rolling(&model, &state, &torques, &mut by_lanes)
+                    super::super::lanes::solve_rolling(model, &state, &torques, &mut by_lanes)
                         .is_some(),
                     "trial {trial}: {:?} {:?}",
                     state.modes,
@@ -1410,16 +1422,41 @@ mod tests {
                 compared += 1;
             }
         }
-        assert_eq!(compared, 64 * 81);
+        assert_eq!(compared, 96 * 81);
         // A sliding contact, or a locked finger touching, is left to the finger-by-finger solve.
+        let model = &grasp;
         let mut e = Evaluation::zeroed();
-        state_kinematics_into(&model, &base, &mut e);
+        state_kinematics_into(model, &base, &mut e);
         let torques = [Vector3::zeros(); FINGERS];
         let mut sliding = base;
         sliding.modes[2] = ContactMode::Sliding(SlipDirection::Negative);
-        assert!(super::super::lanes::solve_rolling(&model, &sliding, &torques, &mut e).is_none());
+        assert!(super::super::lanes::solve_rolling(model, &sliding, &torques, &mut e).is_none());
         let mut locked = base;
         locked.locked[1] = true;
-        assert!(super::super::lanes::solve_rolling(&model, &locked, &torques, &mut e).is_none());
+        assert!(super::super::lanes::solve_rolling(model, &locked, &torques, &mut e).is_none());
+        // A singular mass matrix: a locked finger apart does not have its inverted there either
+        // (the same values); an unlocked finger's is the failure the finger-by-finger solve
+        // reports, and the lanes leave `e` to it.
+        let mut apart = base;
+        apart.modes[3] = ContactMode::Separated;
+        apart.locked[3] = true;
+        e.finger_dynamics[3] = FingerDynamics::zeroed();
+        let (mut by_lanes, mut by_finger) = (e, e);
+        assert!(
+            super::super::lanes::solve_rolling(model, &apart, &torques, &mut by_lanes).is_some()
+        );
+        solve_by_finger(model, &apart, &torques, &mut by_finger).expect("regular");
+        assert_eq!(by_lanes.acceleration, by_finger.acceleration);
+        assert_eq!(by_lanes.normal_force, by_finger.normal_force);
+        apart.locked[3] = false;
+        let mut declined = e;
+        assert!(
+            super::super::lanes::solve_rolling(model, &apart, &torques, &mut declined).is_none()
+        );
+        assert_eq!(declined.acceleration, e.acceleration, "left as it was");
+        assert!(matches!(
+            solve_into(model, &apart, &torques, &mut declined),
+            Err(DynamicsError::SingularConstraintSystem { .. })
+        ));
     }
 }
