@@ -41,11 +41,9 @@ fn dot(a: &Lanes3, b: &Lanes3) -> f64x4 {
 }
 
 /// The constrained solve of [`super::solve_into`] four fingers at once, written into `e`; None
-/// (and `e`'s accelerations and forces left as they were) when a contact slides or a locked
-/// finger touches,
-/// or when an unlocked finger's mass matrix, a rolling finger's block or the object's system
-/// is singular or not finite:
-/// then the finger-by-finger solve decides (and reports the failure).
+/// (and `e` left as it was) when a contact slides or a locked finger touches, or when an
+/// unlocked finger's mass matrix, a rolling finger's block or the object's system is singular
+/// or not finite: then the finger-by-finger solve decides (and reports the failure).
 #[inline]
 pub(super) fn solve_rolling(
     model: &Model,
@@ -85,7 +83,8 @@ pub(super) fn solve_rolling(
         x4(&|l| torques[l][j] - dynamics[l].coriolis[j] - dynamics[l].gravity[j])
     });
     let z = mat_vec(&minv, &w);
-    let zo = [0.0, -model.gravity, 0.0].map(splat);
+    let free_fall = [0.0, -model.gravity, 0.0];
+    let zo = free_fall.map(splat);
     // The rows (finger and object parts) and their right sides a z + bias.
     let contacts = &e.contacts;
     let part = |f: fn(&ContactFrame) -> &Vector3<f64>| -> Lanes3 {
@@ -164,8 +163,11 @@ pub(super) fn solve_rolling(
     e.tangential_force = rolling4.bitselect(x1, f64x4::ZERO).to_array();
     for j in 0..3 {
         // (With no contact active the object falls freely: z_o itself, as there.)
-        let free = zo[j].to_array()[0];
-        e.acceleration[OBJECT + j] = if any { free + delta[j] } else { free };
+        e.acceleration[OBJECT + j] = if any {
+            free_fall[j] + delta[j]
+        } else {
+            free_fall[j]
+        };
     }
     e.friction_power = 0.0;
     Some(())
