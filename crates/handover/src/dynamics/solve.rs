@@ -274,22 +274,16 @@ fn stage_frames_into<const EXACT: bool>(
     let qd: [Vector3<f64>; FINGERS] =
         std::array::from_fn(|i| v.fixed_rows::<3>(3 * i).into_owned());
     // A locked finger at rest (its rates exactly zero) at the joint angles of its last
-    // evaluation keeps the terms it had.
-    // (Checked only where a finger is locked: in a grasp none is, and every finger is written.)
-    let any_locked = locked.iter().any(|l| *l);
-    let resting: [bool; FINGERS] = match any_locked {
-        false => [false; FINGERS],
-        true => {
-            std::array::from_fn(|i| locked[i] && qd[i].x == 0.0 && qd[i].y == 0.0 && qd[i].z == 0.0)
+    // evaluation keeps the terms it had (checked finger by finger, only where one is locked:
+    // in a grasp none is, and every finger is written).
+    let mut resting = [false; FINGERS];
+    let mut write = [true; FINGERS];
+    for i in (0..FINGERS).filter(|&i| locked[i]) {
+        resting[i] = qd[i].x == 0.0 && qd[i].y == 0.0 && qd[i].z == 0.0;
+        if let (true, Some(p)) = (resting[i], &e.locked_at[i]) {
+            write[i] = !(p.x == q[i].x && p.y == q[i].y && p.z == q[i].z);
         }
-    };
-    let write: [bool; FINGERS] = match any_locked {
-        false => [true; FINGERS],
-        true => std::array::from_fn(|i| {
-            !(resting[i]
-                && matches!(e.locked_at[i], Some(p) if p.x == q[i].x && p.y == q[i].y && p.z == q[i].z))
-        }),
-    };
+    }
     let computed;
     let terms = match &e.inertia.0 {
         Some(terms) => terms,
