@@ -482,7 +482,21 @@ impl Finger {
                 u
             }
             Directions::Near(reference) => {
-                std::array::from_fn(|j| rotated(&reference.dirs[j], reference.angles[j], a[j]))
+                // The three rotations' series at once (the same bits as `rotated` of each).
+                let d = [0, 1, 2, 0].map(|j| a[j] - reference.angles[j]);
+                let (s, cm1) = small_sin_cosm1_of(f64x4::from(d), f64x4::splat);
+                let (s, cm1) = (s.to_array(), cm1.to_array());
+                std::array::from_fn(|j| {
+                    let u = &reference.dirs[j];
+                    if d[j].abs() > NEAR_ANGLE {
+                        dir(a[j])
+                    } else {
+                        Vector2::new(
+                            u.x + (cm1[j] * u.x - s[j] * u.y),
+                            u.y + (cm1[j] * u.y + s[j] * u.x),
+                        )
+                    }
+                })
             }
         };
         *kinematics = self.kinematics_with(&u, q, qd);
