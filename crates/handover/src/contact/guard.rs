@@ -130,55 +130,9 @@ impl Guard {
         }
     }
 
-    /// Whether a contact guard can be active for a contact in `mode` (a cheap pre-test).
-    fn applies(self, mode: ContactMode, at: &GuardInputs) -> bool {
-        match self {
-            Guard::Tension(_) | Guard::Feature(_) => mode.touching(),
-            Guard::Cone(_) => mode == ContactMode::Rolling && at.law.mu.is_finite(),
-            Guard::SlipStop(i) => matches!(mode, ContactMode::Sliding(_)) && at.slip_armed[i],
-            Guard::Clearance(i) => !mode.touching() && !at.state.locked[i],
-            Guard::Wake(i) => at.sleeping[i],
-            Guard::Giver | Guard::Receiver => true,
-        }
-    }
-
-    /// Its value at a state (+∞ when inactive).
+    /// Its value at a state (+∞ when inactive), as [`GuardValues::at`] gives it.
     pub fn value(self, at: &GuardInputs) -> f64 {
-        let (law, state, e) = (at.law, at.state, &at.closed_loop.evaluation);
-        let f = |i: usize| e.normal_force[i];
-        let value = match self {
-            Guard::Tension(i) if state.modes[i].touching() => Some(law.tension_margin(f(i))),
-            Guard::Cone(i) if state.modes[i] == ContactMode::Rolling => {
-                law.cone_margin(f(i), e.tangential_force[i])
-            }
-            Guard::SlipStop(i) => match state.modes[i] {
-                ContactMode::Sliding(dir) if at.slip_armed[i] => {
-                    Some(law.slip_margin(e.contacts[i].slip_velocity, dir))
-                }
-                _ => None,
-            },
-            Guard::Feature(i) if state.modes[i].touching() => Some(feature_margin(
-                &at.model.object.shape,
-                state.features[i],
-                &e.contacts[i].tip_in_object,
-            )),
-            // A separated fingertip's clearance is its distance to the nearest edge or vertex
-            // (the feature its frame is taken at): a crossing is an impact there.
-            // (The frame of a separated, unlocked contact is at its nearest feature: its gap is
-            // the clearance.)
-            Guard::Clearance(i) if !state.modes[i].touching() && !state.locked[i] => {
-                Some(law.clearance_margin(e.contacts[i].gap))
-            }
-            Guard::Wake(i) if at.sleeping[i] => {
-                Some(clearance(at.model, i, &e.contacts[i]) - WAKE_CLEARANCE)
-            }
-            Guard::Giver => at.giver.guard(&at.closed_loop.control[0]),
-            Guard::Receiver => at
-                .receiver
-                .and_then(|r| r.guard(&at.closed_loop.control[1])),
-            _ => None,
-        };
-        value.unwrap_or(INACTIVE)
+        GuardValues::at(at).get(self)
     }
 }
 
@@ -209,28 +163,58 @@ pub struct GuardInputs<'a> {
 pub struct GuardValues(pub [f64; GUARDS]);
 
 impl GuardValues {
-    /// Every guard evaluated at a state: the same values as [`Guard::value`] slot by slot, computed
-    /// contact by contact.
+    /// Every guard evaluated at a state, contact by contact: each touching contact's tension
+    /// and feature margin, a rolling one's cone margin (under Coulomb friction), a sliding one's
+    /// slip stop once its slip has begun, a separated and unlocked one's clearance, a sleeping
+    /// finger's wake clearance, and the strategies' guards; +∞ for the rest.
     pub fn at(inputs: &GuardInputs) -> Self {
+        let (law, state, e) = (inputs.law, inputs.state, &inputs.closed_loop.evaluation);
         let mut g = [INACTIVE; GUARDS];
         for i in 0..FINGERS {
-            let mode = inputs.state.modes[i];
-            let contact = [
-                Guard::Tension(i),
-                Guard::Cone(i),
-                Guard::SlipStop(i),
-                Guard::Feature(i),
-                Guard::Clearance(i),
-                Guard::Wake(i),
-            ];
-            for guard in contact {
-                if guard.applies(mode, inputs) {
-                    g[guard.slot()] = guard.value(inputs);
+            let contact = &e.contacts[i];
+            match state.modes[i] {
+                // A separated, unlocked fingertip's clearance is its distance to the nearest
+                // edge or vertex (the feature its frame is taken at): a crossing is an impact
+                // there. (The frame of a separated, unlocked contact is at its nearest feature:
+                // its gap is the clearance.)
+                ContactMode::Separated => {
+                    if !state.locked[i] {
+                        g[Guard::Clearance(i).slot()] = law.clearance_margin(contact.gap);
+                    }
+                }
+                mode => {
+                    g[Guard::Tension(i).slot()] = law.tension_margin(e.normal_force[i]);
+                    g[Guard::Feature(i).slot()] = feature_margin(
+                        &inputs.model.object.shape,
+                        state.features[i],
+                        &contact.tip_in_object,
+                    );
+                    match mode {
+                        ContactMode::Rolling => {
+                            if let Some(m) =
+                                law.cone_margin(e.normal_force[i], e.tangential_force[i])
+                            {
+                                g[Guard::Cone(i).slot()] = m;
+                            }
+                        }
+                        ContactMode::Sliding(dir) if inputs.slip_armed[i] => {
+                            g[Guard::SlipStop(i).slot()] =
+                                law.slip_margin(contact.slip_velocity, dir);
+                        }
+                        _ => {}
+                    }
                 }
             }
+            if inputs.sleeping[i] {
+                g[Guard::Wake(i).slot()] = clearance(inputs.model, i, contact) - WAKE_CLEARANCE;
+            }
         }
-        g[Guard::Giver.slot()] = Guard::Giver.value(inputs);
-        g[Guard::Receiver.slot()] = Guard::Receiver.value(inputs);
+        let control = &inputs.closed_loop.control;
+        g[Guard::Giver.slot()] = inputs.giver.guard(&control[0]).unwrap_or(INACTIVE);
+        g[Guard::Receiver.slot()] = inputs
+            .receiver
+            .and_then(|r| r.guard(&control[1]))
+            .unwrap_or(INACTIVE);
         GuardValues(g)
     }
 
