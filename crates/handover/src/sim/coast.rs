@@ -140,8 +140,8 @@ impl Coast {
         hands: &[GraspController; 2],
         state: &crate::state::State,
     ) -> bool {
-        let controller_changed = match (self.hand, self.controller) {
-            (Some(h), Some(c)) => hands[h.index()] != c,
+        let controller_changed = match (self.hand, &self.controller) {
+            (Some(h), Some(c)) => hands[h.index()] != *c,
             _ => false,
         };
         self.going = same && !controller_changed && self.any() && self.len > 0 && {
