@@ -185,7 +185,12 @@ pub(crate) fn rotated(u: &Vector2<f64>, reference: f64, angle: f64) -> Vector2<f
         return dir(angle);
     }
     let (s, cm1) = small_sin_cosm1(d);
-    // R(δ) u = u + (cos δ − 1) u + sin δ u⊥, the small terms summed before u.
+    rotated_by(u, s, cm1)
+}
+
+/// R(δ) u = u + (cos δ − 1) u + sin δ u⊥ from (sin δ, cos δ − 1), the small terms summed before u.
+#[inline(always)]
+fn rotated_by(u: &Vector2<f64>, s: f64, cm1: f64) -> Vector2<f64> {
     Vector2::new(u.x + (cm1 * u.x - s * u.y), u.y + (cm1 * u.y + s * u.x))
 }
 
@@ -486,16 +491,9 @@ impl Finger {
                 let d = [0, 1, 2, 0].map(|j| a[j] - reference.angles[j]);
                 let (s, cm1) = small_sin_cosm1_of(f64x4::from(d), f64x4::splat);
                 let (s, cm1) = (s.to_array(), cm1.to_array());
-                std::array::from_fn(|j| {
-                    let u = &reference.dirs[j];
-                    if d[j].abs() > NEAR_ANGLE {
-                        dir(a[j])
-                    } else {
-                        Vector2::new(
-                            u.x + (cm1[j] * u.x - s[j] * u.y),
-                            u.y + (cm1[j] * u.y + s[j] * u.x),
-                        )
-                    }
+                std::array::from_fn(|j| match d[j].abs() > NEAR_ANGLE {
+                    true => dir(a[j]),
+                    false => rotated_by(&reference.dirs[j], s[j], cm1[j]),
                 })
             }
         };
